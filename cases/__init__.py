@@ -1,0 +1,1 @@
+"""Scenes, the runner and the command line (python -m cases)."""

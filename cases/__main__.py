@@ -1,0 +1,90 @@
+"""Command line: python -m cases list | run SCENE | report SCENE | show SCENE."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .scene import ConfigError
+
+
+def _parse_sets(items) -> dict:
+    out = {}
+    for item in items or []:
+        if "=" not in item:
+            raise ConfigError(f"--set expects key=value, got {item!r}")
+        k, v = item.split("=", 1)
+        out[k.strip().replace("-", "_")] = v.strip()
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m cases", description=__doc__)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    sub.add_parser("list", help="list the scenes")
+    sh = sub.add_parser("show", help="a scene's parameters, defaults and ranges")
+    sh.add_argument("scene")
+    r = sub.add_parser("run", help="run a scene")
+    r.add_argument("scene")
+    r.add_argument("--out", default=None, help="output folder (default runs/SCENE)")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE", help="set a parameter (repeatable)")
+    r.add_argument("--dx", default=None, help="particle spacing [m] (same as --set dx=...)")
+    r.add_argument("--t-end", default=None, help="end time [s] (same as --set t_end=...)")
+    r.add_argument("--restart", default=None, help="continue from a restart.npz")
+    r.add_argument("--quiet", action="store_true", help="no progress line")
+    rep = sub.add_parser("report", help="error against run time over several resolutions")
+    rep.add_argument("scene")
+    rep.add_argument("--dx", default=None, help="comma-separated spacings")
+    rep.add_argument("--values", default=None, help="comma-separated values of the scene's report parameter")
+    rep.add_argument("--set", action="append", metavar="KEY=VALUE")
+    rep.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+
+    from .scenes import get, registry
+    try:
+        if args.cmd == "list":
+            for name, sc in sorted(registry().items()):
+                print(f"{name:20s} {sc.summary}")
+            return 0
+        scene = get(args.scene)
+        if args.cmd == "show":
+            for p in scene.all_params().values():
+                print(f"{p.name:16s} {p.default!r:>12}  {p.doc}  ({p.allowed()})")
+            return 0
+        if args.cmd == "run":
+            from .runner import RunFailed, run
+            values = _parse_sets(args.set)
+            if args.dx is not None:
+                values["dx"] = args.dx
+            if args.t_end is not None:
+                values["t_end"] = args.t_end
+            out = Path(args.out or f"runs/{scene.name}")
+            try:
+                summary = run(scene, values, out, restart=args.restart, quiet=args.quiet)
+            except RunFailed as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                return 3
+            print(f"{scene.name}: {summary['particles']} particles, {summary['steps']} steps, "
+                  f"{summary['wall_s']:.1f} s wall")
+            for k, v in summary["metrics"].items():
+                print(f"  {k:24s} {v:.4g}")
+            print(f"output: {out.resolve()} (summary.json, config.json, *.csv, *.pvd for ParaView)")
+            return 0
+        if args.cmd == "report":
+            from .report import report
+            values = None
+            if args.dx:
+                values = [float(v) for v in args.dx.split(",")]
+            elif args.values:
+                values = [v for v in args.values.split(",")]
+            report(scene, values, _parse_sets(args.set), Path(args.out or f"runs/report-{scene.name}"))
+            return 0
+    except (ConfigError, KeyError) as exc:
+        msg = exc.args[0] if isinstance(exc, KeyError) else str(exc)
+        print(f"error: {msg}", file=sys.stderr)
+        return 2
+    return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

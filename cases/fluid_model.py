@@ -1,0 +1,104 @@
+"""Glue between the fluid solver and the runner: the scene parameters every fluid scene has,
+and a Model that wraps a FluidSolver (step, samples, ParaView frames, restart state)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fluid.particles import Kind
+from fluid.solver import FluidConfig, FluidSolver
+
+from .scene import Frame, Param
+
+
+def fluid_params(**defaults) -> tuple[Param, ...]:
+    """Fluid parameters with scene-specific defaults (keyword = parameter name)."""
+    d = dict(dx=0.01, h_factor=1.3, c0=20.0, alpha=0.02, beta=0.0, xsph=0.0, delta=0.1,
+             shepard_every=0, cfl=0.7, eos="tait", kernel="cubic", p_min=-1.0e30, layers=3)
+    d.update(defaults)
+    return (
+        Param("dx", d["dx"], "particle spacing [m]", lo=1e-6),
+        Param("h_factor", d["h_factor"], "smoothing length / spacing", lo=1.0, hi=2.5),
+        Param("c0", d["c0"], "reference speed of sound [m/s] (>= 10 x the fastest flow)", lo=1e-3),
+        Param("alpha", d["alpha"], "artificial viscosity alpha (eq. 3)", lo=0.0, hi=10.0),
+        Param("beta", d["beta"], "artificial viscosity beta (eq. 3)", lo=0.0, hi=10.0),
+        Param("xsph", d["xsph"], "XSPH epsilon (eq. 4); 0 off", lo=0.0, hi=1.0),
+        Param("delta", d["delta"], "delta-SPH density diffusion; 0 off", lo=0.0, hi=1.0),
+        Param("shepard_every", d["shepard_every"], "Shepard density filter every N steps; 0 off", lo=0),
+        Param("cfl", d["cfl"], "time step factor on the CFL and force limits", lo=1e-3, hi=1.0),
+        Param("eos", d["eos"], "equation of state", choices=("tait", "linear")),
+        Param("kernel", d["kernel"], "smoothing kernel", choices=("cubic", "wendland")),
+        Param("p_min", d["p_min"], "cut-off (minimum) pressure [Pa]"),
+        Param("layers", d["layers"], "layers of wall particles", lo=1, hi=8),
+    )
+
+
+def fluid_config(cfg: dict, dim: int, **extra) -> FluidConfig:
+    keys = ("dx", "h_factor", "c0", "alpha", "beta", "xsph", "delta", "shepard_every", "cfl",
+            "eos", "kernel", "p_min")
+    return FluidConfig(dim=dim, **{k: cfg[k] for k in keys}, **extra)
+
+
+class FluidModel:
+    """A Model (cases.scene) around one FluidSolver."""
+
+    n_elements = 0
+    ranks = 1
+
+    def __init__(self, solver: FluidSolver):
+        self.solver = solver
+
+    t = property(lambda self: self.solver.t)
+    steps = property(lambda self: self.solver.steps)
+    dt = property(lambda self: self.solver.dt)
+    n_particles = property(lambda self: self.solver.n_particles)
+
+    def step(self) -> None:
+        self.solver.step()
+
+    def sample(self) -> dict[str, dict[str, float]]:
+        g = self.solver.sample_gauges()
+        return {"gauges.csv": g} if g else {}
+
+    def frames(self) -> list[Frame]:
+        S = self.solver
+        S.update_pressure()
+        P = S.P
+        n = P.n_local
+        data = {"velocity": P.v[:n].copy(), "pressure": P.p[:n].copy(), "density": P.rho[:n].copy(),
+                "kind": P.kind[:n].astype(np.int32), "gid": P.gid[:n].astype(np.int64)}
+        out = [Frame("particles", P.x[:n].copy(), data)]
+        if S.gauges is not None and S.gauges.pressure:
+            q = S.gauges.points(S.t)
+            out.append(Frame("gauges", q, {"kind": np.full(len(q), int(Kind.GAUGE), np.int32)}))
+        return out
+
+    def state(self):
+        return self.solver.state()
+
+    def load_state(self, st):
+        self.solver.load_state(st)
+
+    def last_good_state(self):
+        return self.solver.last_good_state()
+
+
+def new_particles(fluid_pts: np.ndarray, wall_pts: np.ndarray, xsph: bool = False, wall_groups=None):
+    """Particles with fluid rows first, then wall rows; gids in that order."""
+    from fluid.particles import Particles
+    nf, nw = len(fluid_pts), len(wall_pts)
+    P = Particles(nf + nw, xsph=xsph)
+    P.x[:nf] = fluid_pts
+    P.x[nf:nf + nw] = wall_pts
+    P.x0[: nf + nw] = P.x[: nf + nw]
+    P.kind[:nf] = Kind.FLUID
+    P.kind[nf:nf + nw] = Kind.BOUNDARY
+    if wall_groups is not None:
+        P.group[nf:nf + nw] = wall_groups
+    P.gid[: nf + nw] = np.arange(nf + nw)
+    return P
+
+
+def sqrt_gh(g: float, H: float) -> float:
+    return math.sqrt(g * H)

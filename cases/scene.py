@@ -1,0 +1,188 @@
+"""What a scene is: typed parameters with documented defaults, a builder, metrics.
+
+A scene module in ``cases/scenes/`` defines one or more :class:`Scene` subclasses and lists
+them in ``SCENES``. The runner (``cases/runner.py``) knows nothing of physics: it resolves the
+parameters, calls :meth:`Scene.build` for a :class:`Model`, advances it to ``t_end``, samples
+it every ``sample_dt``, writes ParaView frames every ``output_dt`` and restart files every
+``restart_dt``, and finally calls :meth:`Scene.metrics`.
+
+A model is any object with the attributes and methods of :class:`Model` (fluid-only,
+structure-only and coupled scenes all fit).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+
+class ConfigError(ValueError):
+    """A parameter was given a name or value the scene does not allow."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """One scene parameter: name, default, one-line doc (with unit), allowed range.
+
+    ``lo``/``hi`` bound numbers (inclusive); ``choices`` lists allowed values of a string.
+    The type is the default's type (float, int, bool or str).
+    """
+
+    name: str
+    default: Any
+    doc: str
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple | None = None
+
+    @property
+    def type(self) -> type:
+        return type(self.default)
+
+    def allowed(self) -> str:
+        if self.choices is not None:
+            return "one of " + ", ".join(map(str, self.choices))
+        if self.type is bool:
+            return "true or false"
+        lo = "-inf" if self.lo is None else repr(self.lo)
+        hi = "inf" if self.hi is None else repr(self.hi)
+        return f"a {self.type.__name__} in [{lo}, {hi}]"
+
+    def parse(self, text: str) -> Any:
+        """Parse a command-line string into a checked value."""
+        t = self.type
+        try:
+            if t is bool:
+                low = str(text).strip().lower()
+                if low not in ("1", "0", "true", "false", "yes", "no", "on", "off"):
+                    raise ValueError
+                value = low in ("1", "true", "yes", "on")
+            elif t is int:
+                value = int(text)
+            elif t is float:
+                value = float(text)
+            else:
+                value = str(text)
+        except ValueError:
+            raise ConfigError(
+                f"parameter '{self.name}': value {text!r} is not {self.allowed()}") from None
+        return self.check(value)
+
+    def check(self, value: Any) -> Any:
+        t = self.type
+        if t is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if not isinstance(value, t) or (t is int and isinstance(value, bool)):
+            raise ConfigError(f"parameter '{self.name}': value {value!r} is not {self.allowed()}")
+        if t in (int, float):
+            if t is float and not math.isfinite(value):
+                raise ConfigError(f"parameter '{self.name}': value {value!r} is not finite; "
+                                  f"allowed: {self.allowed()}")
+            if (self.lo is not None and value < self.lo) or (self.hi is not None and value > self.hi):
+                raise ConfigError(f"parameter '{self.name}': value {value!r} is out of range; "
+                                  f"allowed: {self.allowed()}")
+        if self.choices is not None and value not in self.choices:
+            raise ConfigError(f"parameter '{self.name}': value {value!r} is not {self.allowed()}")
+        return value
+
+
+#: Parameters every scene has; the runner reads them.
+RUN_PARAMS = (
+    Param("t_end", 1.0, "simulated end time [s]", lo=0.0),
+    Param("output_dt", 0.05, "interval of ParaView frames [s]; 0 writes only first and last", lo=0.0),
+    Param("sample_dt", 0.005, "interval of gauge samples (gauges.csv) [s]", lo=0.0),
+    Param("restart_dt", 0.0, "interval of restart files [s]; 0: none", lo=0.0),
+    Param("progress_s", 2.0, "seconds between progress lines on stderr; 0: quiet", lo=0.0),
+    Param("max_steps", 0, "stop after this many steps; 0: no limit", lo=0),
+)
+
+
+class Model(Protocol):
+    """What the runner needs from a built scene."""
+
+    t: float
+    steps: int
+    dt: float  # the step the next call of step() will take (for progress and ETA)
+    n_particles: int
+    n_elements: int
+    ranks: int
+
+    def step(self) -> None:
+        """Advance one time step (the model chooses dt)."""
+
+    def sample(self) -> dict[str, dict[str, float]]:
+        """Current values of every recorded series: {csv file name: {column: value}}.
+
+        ``gauges.csv`` is the gauge series; a scene may add more files (``front.csv``).
+        The runner adds the column ``t`` first.
+        """
+
+    def frames(self) -> list["Frame"]:
+        """ParaView frames to write now (one per series, e.g. particles, structure)."""
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The full state as arrays (restart); load_state(state()) must restore it exactly."""
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        ...
+
+
+@dataclass
+class Frame:
+    """One ParaView frame: points (n, 3), point data, and cells (meshio style).
+
+    ``cells=None`` writes one vertex cell per point (particles).
+    """
+
+    series: str
+    points: np.ndarray
+    point_data: dict[str, np.ndarray] = field(default_factory=dict)
+    cells: list | None = None
+    cell_data: dict[str, list] | None = None
+
+
+class Scene:
+    """Base class of scenes. Subclasses set the class attributes and implement build/metrics."""
+
+    name: str = ""
+    summary: str = ""
+    #: scene parameters (RUN_PARAMS are added by the runner); overriding a RUN_PARAM's
+    #: default is done by listing a Param of the same name here.
+    params: tuple[Param, ...] = ()
+    #: the parameter that `cases report` varies, and its default values
+    report_param: str = "dx"
+    report_values: tuple = ()
+    #: parameters `cases report` sets for every run (e.g. a shorter t_end)
+    report_overrides: dict = {}
+
+    def all_params(self) -> dict[str, Param]:
+        out = {p.name: p for p in RUN_PARAMS}
+        for p in self.params:
+            out[p.name] = p
+        return out
+
+    def resolve(self, values: dict[str, Any] | None = None) -> dict[str, Any]:
+        """Defaults overlaid with ``values`` (already typed or strings), every value checked."""
+        allp = self.all_params()
+        cfg = {name: p.default for name, p in allp.items()}
+        for key, val in (values or {}).items():
+            if key not in allp:
+                raise ConfigError(
+                    f"scene '{self.name}' has no parameter '{key}'; known: {', '.join(sorted(allp))}")
+            p = allp[key]
+            cfg[key] = p.parse(val) if isinstance(val, str) else p.check(val)
+        self.check(cfg)
+        return cfg
+
+    def check(self, cfg: dict[str, Any]) -> None:
+        """Cross-parameter checks; raise ConfigError naming the fields."""
+
+    def build(self, cfg: dict[str, Any]) -> Model:
+        raise NotImplementedError
+
+    def metrics(self, model: Model, series: dict[str, dict[str, np.ndarray]],
+                cfg: dict[str, Any]) -> dict[str, float]:
+        """Scene metrics from the final model and the recorded series (name -> column arrays)."""
+        return {}

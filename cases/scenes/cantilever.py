@@ -1,0 +1,148 @@
+"""cantilever: a clamped steel beam under a tip load, explicit FE (structure package).
+
+Sketch (2D, y up):   clamp |=================================o  <- P (up) at the tip
+                     x = 0                                 x = L
+Run: the tip load P is applied at t = 0 and the beam vibrates freely (undamped) until
+t_free; then mass-proportional damping (zeta of critical for mode 1, a damping time window)
+settles it on the static deflection.
+Reference (validation.md section 4): tip deflection P L^3 / (3 E I);
+omega_n = (beta_n L)^2 sqrt(E I / (rho A L^4)), beta L = 1.87510, 4.69409.
+Metrics: deflection_error_rel (settled tip), freq1_error_rel / freq2_error_rel (FFT of the
+tip motion during the free phase), and the same frequencies from the eigenvalues of K and
+the lumped M (freq1_eig_error_rel, freq2_eig_error_rel).
+Dimensions (chosen): 1 m x 20 mm x 20 mm steel, P = 10 N (tip deflection L/1000: linear).
+
+This module also holds :class:`StructureModel`, the runner adapter of a structure-only
+scene (the ring scene uses it too).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from structure import BeamSection, Material, Structure, StructureMesh
+from structure.analysis import cantilever_omega, cantilever_tip_deflection, resample_uniform, spectral_peak
+
+from ..scene import ConfigError, Frame, Param, Scene
+
+
+class StructureModel:
+    """cases Model of a structure alone: steps with the stable dt; samples ``gauges``
+    (a function of the structure returning {column: value}) into gauges.csv and the energy
+    account into energy.csv; one ParaView series 'structure'."""
+
+    n_particles = 0
+    ranks = 1
+
+    def __init__(self, structure: Structure, gauges, n_elements: int):
+        self.s = structure
+        self.gauges = gauges
+        self.n_elements = n_elements
+        self.dt = structure.stable_dt()
+
+    @property
+    def t(self) -> float:
+        return self.s.t
+
+    @property
+    def steps(self) -> int:
+        return self.s.steps
+
+    def step(self) -> None:
+        self.s.advance(self.dt)
+
+    def sample(self) -> dict[str, dict[str, float]]:
+        out = {"gauges.csv": {k: float(v) for k, v in self.gauges(self.s).items()}}
+        smp = self.s.sample()
+        energy = {k: smp[k] for k in ("kinetic", "internal", "external_work", "damping_work", "energy_balance")
+                  if k in smp}
+        if energy:
+            out["energy.csv"] = energy
+        return out
+
+    def frames(self) -> list[Frame]:
+        d = self.s.frame_data()
+        return [Frame("structure", d["points"], d["point_data"], d["cells"], d["cell_data"])]
+
+    def state(self) -> dict[str, np.ndarray]:
+        return self.s.state()
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        self.s.load_state(state)
+
+
+class CantileverScene(Scene):
+    name = "cantilever"
+    summary = "clamped beam, tip load: static deflection (damped settling) and first two frequencies (FFT)"
+    params = (
+        Param("n_elements", 16, "number of beam elements", lo=2, hi=512),
+        Param("L", 1.0, "beam length [m]", lo=1e-3),
+        Param("b", 0.02, "section width [m]", lo=1e-5),
+        Param("h", 0.02, "section height in the bending plane [m]", lo=1e-5),
+        Param("E", 210e9, "Young's modulus [Pa]", lo=1.0),
+        Param("nu", 0.3, "Poisson ratio [-]", lo=-0.99, hi=0.49),
+        Param("rho", 7850.0, "density [kg/m^3]", lo=1e-3),
+        Param("P", 10.0, "tip load, upward [N]", lo=-1e9, hi=1e9),
+        Param("t_free", 1.2, "end of the undamped free vibration [s] (about 20 periods of mode 1)", lo=0.0),
+        Param("zeta", 1.0, "damping after t_free, fraction of critical for mode 1 [-]", lo=0.0, hi=10.0),
+        Param("safety", 0.9, "time-step safety factor on 2 / omega_max [-]", lo=0.01, hi=1.0),
+        Param("t_end", 1.35, "simulated end time [s] (t_free + settling)", lo=0.0),
+        Param("output_dt", 0.05, "interval of ParaView frames [s]", lo=0.0),
+        Param("sample_dt", 2e-4, "interval of gauge samples [s] (must resolve mode 2)", lo=0.0),
+    )
+    report_param = "n_elements"
+    report_values = (4, 8, 16, 32)
+    report_overrides = {"output_dt": 0.0}
+
+    def check(self, cfg):
+        if cfg["P"] == 0.0:
+            raise ConfigError("parameter 'P': value 0.0 gives nothing to measure; allowed: a nonzero force in "
+                              "[-1e9, 1e9]")
+
+    def section(self, cfg):
+        return BeamSection.rectangle(Material(cfg["E"], cfg["nu"], cfg["rho"]), cfg["b"], cfg["h"])
+
+    def references(self, cfg):
+        sec = self.section(cfg)
+        E, rho = cfg["E"], cfg["rho"]
+        w = [cantilever_omega(k, cfg["L"], E, sec.I, rho, sec.A) for k in (1, 2)]
+        return sec, w, cantilever_tip_deflection(cfg["P"], cfg["L"], E, sec.I)
+
+    def build(self, cfg):
+        n = cfg["n_elements"]
+        sec, w, _ = self.references(cfg)
+        s = Structure(StructureMesh.line(n, cfg["L"]), name="cantilever")
+        s.add_beams(sec)
+        s.fix("start")
+        s.add_load("end", [0.0, cfg["P"]])
+        if cfg["zeta"] > 0:
+            s.add_damping("mass", 2.0 * cfg["zeta"] * w[0], t_start=cfg["t_free"])
+        s.finalize(cfg["safety"])
+        model = StructureModel(s, lambda st: {"tip_x": st.x[n, 0] - cfg["L"], "tip_y": st.x[n, 1]}, n)
+        we, _ = s.modes(2)
+        model.omega_eig = we
+        return model
+
+    def metrics(self, model, series, cfg):
+        sec, w, d_ref = self.references(cfg)
+        g = series["gauges.csv"]
+        t, y = np.asarray(g["t"]), np.asarray(g["tip_y"])
+        out = {"deflection_error_rel": abs(y[-1] / d_ref - 1.0),
+               "freq1_eig_error_rel": abs(model.omega_eig[0] / w[0] - 1.0),
+               "freq2_eig_error_rel": abs(model.omega_eig[1] / w[1] - 1.0),
+               "stable_dt": model.dt}
+        free = t <= cfg["t_free"]
+        f = [wk / (2 * math.pi) for wk in w]
+        try:
+            dt_s, yu = resample_uniform(t[free], y[free])
+            f1 = spectral_peak(yu, dt_s, 0.5 * f[0], 1.5 * f[0])
+            f2 = spectral_peak(yu, dt_s, 0.7 * f[1], 1.3 * f[1])
+            out["freq1_error_rel"] = abs(f1 / f[0] - 1.0)
+            out["freq2_error_rel"] = abs(f2 / f[1] - 1.0)
+        except ValueError:  # a run too short for a spectrum
+            out["freq1_error_rel"] = out["freq2_error_rel"] = math.nan
+        return out
+
+
+SCENES = [CantileverScene()]

@@ -1,0 +1,116 @@
+"""dam-break: a water column of width a and height 2a collapses along a dry floor.
+
+Sketch (2D, y up; 3D adds a width in z):
+
+    y=4a |                              |
+         |                              |
+    y=2a |######                        |
+         |######  water                 |
+         |######                        |
+    y=0  |######________________________|
+         x=0   x=a                   x=L = 8a
+
+The column starts hydrostatic at rest against the left wall (Martin & Moyce 1952, Phil. Trans.
+R. Soc. A 244; their a = 2.25 in = 0.05715 m). ``front.csv`` records x_front(t): the largest x of
+the fluid particles within two spacings of the floor. Metric: front position at the
+dimensionless times T = t sqrt(2 g / a) = 1, 2, 3 in units of a (Z = x_front / a).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fluid.eos import EOS
+from fluid.geometry import box_walls, lattice
+from fluid.hydrostatic import initialise
+from fluid.particles import Kind
+from fluid.solver import FluidSolver
+
+from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
+from ..scene import ConfigError, Param, Scene
+
+
+class DamBreak(Scene):
+    name = "dam-break"
+    summary = "2D dam break (Martin & Moyce column a x 2a); front position over time"
+    dim = 2
+    params = (
+        Param("a", 0.05715, "column width [m]; height 2a", lo=1e-3, hi=100.0),
+        Param("length", 8.0, "tank length in units of a", lo=2.0, hi=100.0),
+        Param("t_end", 0.4, "simulated end time [s]", lo=0.0),
+        Param("output_dt", 0.02, "interval of ParaView frames [s]", lo=0.0),
+        Param("sample_dt", 0.002, "interval of front samples [s]", lo=0.0),
+    ) + fluid_params(dx=0.05715 / 40, c0=20.0, alpha=0.02, delta=0.1)
+    report_values = (0.05715 / 10, 0.05715 / 20, 0.05715 / 40)
+
+    def check(self, cfg):
+        if cfg["dx"] > cfg["a"] / 4:
+            raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for a = {cfg['a']!r} m; "
+                              f"allowed: dx <= a/4 = {cfg['a'] / 4!r}")
+        u = math.sqrt(2 * 9.81 * 2 * cfg["a"])
+        if cfg["c0"] < 5 * u:
+            raise ConfigError(f"parameter 'c0': value {cfg['c0']!r} m/s is below 5 x the front speed "
+                              f"sqrt(2 g 2a) = {u:.3g} m/s; allowed: c0 >= {5 * u:.3g}")
+
+    def geometry(self, cfg):
+        a, dx, dim = cfg["a"], cfg["dx"], self.dim
+        L = cfg["length"] * a
+        width = cfg.get("width", 0.0) * a
+        hi_w = (a, 2 * a, width) if dim == 3 else (a, 2 * a)
+        hi_t = (L, 4 * a, width) if dim == 3 else (L, 4 * a)
+        lo = (0.0,) * dim
+        return lattice(lo, hi_w, dx, dim), box_walls(lo, hi_t, dx, dim, cfg["layers"]), L
+
+    def build(self, cfg):
+        water, walls, L = self.geometry(cfg)
+        fc = fluid_config(cfg, dim=self.dim)
+        P = new_particles(water, walls)
+        initialise(P, cfg["dx"], fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, self.dim)
+        m = cfg["layers"] * cfg["dx"] + 1e-9
+        a = cfg["a"]
+        hi = [L + m, 4 * a + 4 * a, 1.0]
+        lo = [-m, -m, -1.0]
+        if self.dim == 3:
+            lo[2], hi[2] = -m, cfg["width"] * a + m
+        fc.domain = (tuple(lo), tuple(hi))
+        return DamBreakModel(FluidSolver(fc, P), cfg["dx"])
+
+    def metrics(self, model, series, cfg):
+        fr = series["front.csv"]
+        a, g = cfg["a"], model.solver.cfg.g
+        T = fr["t"] * math.sqrt(2 * g / a)
+        out = {"front_final_Z": float(fr["x_front"][-1] / a)}
+        for Tk in (1.0, 2.0, 3.0):
+            if T[-1] >= Tk:
+                out[f"front_Z_at_T{int(Tk)}"] = float(np.interp(Tk, T, fr["x_front"]) / a)
+        return out
+
+
+class DamBreakModel(FluidModel):
+    def __init__(self, solver, dx):
+        super().__init__(solver)
+        self.dx = dx
+
+    def sample(self):
+        P = self.solver.P
+        n = P.n_local
+        up = self.solver.cfg.up
+        f = (P.kind[:n] == Kind.FLUID) & (P.x[:n, up] < 2.0 * self.dx)
+        x_front = float(P.x[:n, 0][f].max()) if f.any() else float("nan")
+        return {"front.csv": {"x_front": x_front, "ekin": self.solver.kinetic_energy()}}
+
+
+class DamBreak3D(DamBreak):
+    name = "dam-break-3d"
+    summary = "3D dam break in a box (the 2D column extruded over a width); for timing"
+    dim = 3
+    params = DamBreak.params + (
+        Param("width", 1.0, "box width in z in units of a", lo=0.1, hi=100.0),
+        Param("dx", 0.05715 / 12, "particle spacing [m]", lo=1e-6),
+        Param("t_end", 0.2, "simulated end time [s]", lo=0.0),
+    )
+    report_values = (0.05715 / 6, 0.05715 / 10, 0.05715 / 14)
+
+
+SCENES = [DamBreak(), DamBreak3D()]

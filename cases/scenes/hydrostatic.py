@@ -1,0 +1,87 @@
+"""hydrostatic: a 2D tank of water at rest, started hydrostatically (paper section 2.3).
+
+Sketch (2D, y up):            |~~~~~~~~~~~~~~~~~~|  y = H (free surface)
+                              |      water       |
+                              |   o gauge (x=W/2, y=0: the floor) 
+                              |__________________|  y = 0, wall particles below and beside
+                              x = 0            x = W
+Reference: p = rho0 g H at the floor, v = 0 everywhere, surface at y = H (validation.md 2).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fluid.eos import EOS
+from fluid.gauges import Gauges, LevelGauge, PressureGauge
+from fluid.geometry import box_walls, lattice
+from fluid.hydrostatic import initialise
+from fluid.kernels import KERNELS
+from fluid.solver import FluidSolver
+
+from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
+from ..scene import Param, Scene
+
+
+class Hydrostatic(Scene):
+    name = "hydrostatic"
+    summary = "2D tank at rest from a hydrostatic start: floor pressure, spurious speed, level"
+    params = (
+        Param("H", 0.5, "water depth [m]", lo=1e-3),
+        Param("W", 1.0, "tank width [m]", lo=1e-3),
+        Param("t_end", 2.0, "simulated end time [s]", lo=0.0),
+        Param("output_dt", 0.1, "interval of ParaView frames [s]", lo=0.0),
+        Param("sample_dt", 0.01, "interval of gauge samples [s]", lo=0.0),
+    ) + fluid_params(dx=0.02, c0=25.0, alpha=0.1, delta=0.1)  # a tank at rest: strong viscosity costs nothing
+    report_values = (0.04, 0.02, 0.01)
+
+    def check(self, cfg):
+        if cfg["dx"] > cfg["H"] / 4:
+            from ..scene import ConfigError
+            raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for H = {cfg['H']!r} m; "
+                              f"allowed: dx <= H/4 = {cfg['H'] / 4!r}")
+
+    def build(self, cfg):
+        dx, H, W = cfg["dx"], cfg["H"], cfg["W"]
+        fc = fluid_config(cfg, dim=2)
+        water = lattice((0, 0), (W, H), dx, 2)
+        walls = box_walls((0, 0), (W, 1.5 * H), dx, 2, cfg["layers"])
+        P = new_particles(water, walls)
+        initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2)
+        gauges = Gauges(
+            pressure=[PressureGauge("p_floor", (W / 2, 0.0, 0.0), radius=2 * fc.h)],
+            level=[LevelGauge("level", (W / 2, 0.0, 0.0), (0, 1, 0), 1.5 * H)],
+            kernel_id=KERNELS[fc.kernel], h=fc.h, dim=2)
+        fc.domain = ((-1.0 * W, -1.0 * H, -1.0), (2.0 * W, 3.0 * H, 1.0))
+        model = FluidModel(FluidSolver(fc, P, gauges=gauges))
+        model.max_speed = 0.0
+        return HydroModel(model.solver)
+
+    def metrics(self, model, series, cfg):
+        g = model.solver.cfg.g
+        rho0 = model.solver.cfg.rho0
+        H = cfg["H"]
+        gz = series["gauges.csv"]
+        t = gz["t"]
+        late = t >= t[-1] - max(0.1 * t[-1], 1e-12)  # the last 10 % of the run, averaged
+        p_ref = rho0 * g * H
+        return {
+            "pressure_error_rel": abs(np.mean(gz["p_floor"][late]) - p_ref) / p_ref,
+            "max_speed_rel": float(np.max(series["speed.csv"]["v_max"])) / math.sqrt(g * H),
+            "level_error_dx": abs(np.mean(gz["level"][late]) - H) / cfg["dx"],
+        }
+
+
+class HydroModel(FluidModel):
+    def sample(self):
+        out = super().sample()
+        P = self.solver.P
+        n = P.n_local
+        f = P.kind[:n] == 0
+        out["speed.csv"] = {"v_max": float(np.sqrt(np.max(np.einsum("ij,ij->i", P.v[:n][f], P.v[:n][f])))),
+                            "ekin": self.solver.kinetic_energy()}
+        return out
+
+
+SCENES = [Hydrostatic()]

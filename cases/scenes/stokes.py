@@ -1,0 +1,360 @@
+"""stokes-294 and stokes-73.5: regular second-order Stokes waves in a periodic 2D tank made by
+the moving floor (paper section 3; cases.md "Wave generation").
+
+Sketch (2D, y up, periodic in x over one wave length L)::
+
+        y = 0  ~~~~~~~~~~~~~~~~~~~~~~~~~~  still-water level (SWL); wave travels towards +x
+               |  o tracers (x = L/2: surface, d/4, d/2 below SWL)        |
+               |  | level gauges at x = 0, L/3, 2L/3 (from y = -d/2 up)   |
+               |  + pressure gauge (x = L/2, y = -d/2)                     |
+        y = -d ==========================================  floor: `layers` rows of wall particles
+               x = 0                                  x = L   moved on the undisturbed wave's
+                                                              Lagrangian orbit (fluid/wavemaker.py)
+
+Numbers (cases.md): stokes-294: H = 16 m, L = 294 m, d = 24 m, dx = 0.5 m (paper);
+stokes-73.5: H = 4 m, L = 73.5 m, d = 6 m (chosen, 1/4 scale), dx = 0.125 m (chosen).
+Both H/L = 0.054, deep-water theory (the paper's), T = sqrt(2 pi L/g) = 13.72 s and 6.86 s.
+Chosen here: c0 = 40 m/s at 1/4 scale and 80 m/s at full scale (Froude scaling; about 20 x the
+fastest orbital speed, hydrostatic compression g d/c0^2 = 3.7 %), alpha = 0.02, delta-SPH 0.1.
+
+Metrics (summary.json), over t in [(ramp_periods + 1) T, t_end] (periods 3 to 10 by default),
+or [0, t_end] with the developed start:
+* ``height_error_rel`` = max over gauges of |<crest - trough> - H|/H (zero-up-crossing waves);
+  per gauge ``height_err_g{i}``; ``period_error_rel`` likewise (|<T_wave> - T|/T), ``period_err_g{i}``;
+* ``crest_error_rel``, ``trough_error_rel``: |<crest> - crest_2|/crest_2 and likewise for the
+  trough, crest_2 = a + k a^2/2, trough_2 = -a + k a^2/2 (the second-order asymmetry), all gauges;
+* ``w_tracer_rms_rel``: max over tracers of RMS(w_SPH - w_L)/(a sigma), w_L the vertical
+  Lagrangian velocity of the tracer's label under the same ramp (paper fig. 3; target < 5 %);
+  ``w_tracer_rms_euler_rel``: the same against the Eulerian w at the tracer's actual position;
+* ``height_decay_rel``: -(slope of the linear fit of the wave heights against time) x 10 T / H
+  (decay over 10 periods; target < 3 %);
+* ``drift_error_rel``: max over tracers of |U - U_s(z0)|/U_s(z0), U the tracer's mean speed
+  between its mean positions over the first and the last Lagrangian period of the window;
+  per tracer ``drift_err_tr{i}``;
+* ``mass_error_rel``: change of the mean water level (all gauges, over one period) from the
+  first period of the run to the last, over the depth d (= relative change of water volume;
+  periodic, so no particle is ever lost);
+* ``p_deep_error_rel``: RMS(p_gauge - p_theory)/(rho g a e^{k y_g}) at the deep gauge, p_theory
+  the EOS-consistent hydrostatic pressure plus the second-order dynamic pressure.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fluid import eos as eos_mod
+from fluid.boundaries import Walls
+from fluid.gauges import Gauges, LevelGauge, PressureGauge
+from fluid.geometry import box_walls, lattice
+from fluid.hydrostatic import initialise
+from fluid.kernels import KERNELS
+from fluid.solver import FluidSolver
+from fluid.stokes import StokesError, StokesWave
+from fluid.wavemaker import WaveMaker, developed_start
+
+from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
+from ..scene import ConfigError, Param, Scene
+
+G = 9.81
+N_GAUGES = 3
+TRACER_DEPTHS = (0.0, 0.25, 0.5)  # label depth below SWL as a fraction of d (0: the top row)
+
+
+def _deep_period(L: float) -> float:
+    return math.sqrt(2.0 * math.pi * L / G)
+
+
+class StokesScene(Scene):
+    """A periodic 2D tank one wave length long with a moving floor (shared by both scenes)."""
+
+    H_default = 4.0
+    L_default = 73.5
+    depth_default = 6.0
+    dx_default = 0.125
+    c0_default = 40.0
+    developed_default = False
+
+    def __init__(self):
+        T = _deep_period(self.L_default)
+        self.params = (
+            Param("H", self.H_default, "wave height [m]", lo=1e-6),
+            Param("L", self.L_default, "wave length = tank length (periodic) [m]", lo=1e-6),
+            Param("depth", self.depth_default, "tank depth below the still-water level [m]", lo=1e-6),
+            Param("deep", True, "deep-water Stokes theory (the paper's); false: finite depth "
+                  "water_depth"),
+            Param("water_depth", 0.0, "water depth of the finite-depth theory [m]; 0: the tank "
+                  "depth (only with deep = false)", lo=0.0),
+            Param("ramp_periods", 2.0, "ramp time of the floor motion [wave periods]; ignored "
+                  "with developed", lo=0.0, hi=10.0),
+            Param("developed", self.developed_default, "start every particle on the developed "
+                  "wave (position, velocity, density); no ramp"),
+            Param("t_end", round(10.0 * T, 6), "simulated end time [s] (10 wave periods)", lo=0.0),
+            Param("output_dt", round(T, 6), "interval of ParaView frames [s] (one period)", lo=0.0),
+            Param("sample_dt", round(T / 50.0, 6), "interval of gauge and tracer samples [s]", lo=0.0),
+        ) + fluid_params(dx=self.dx_default, c0=self.c0_default, alpha=0.02, delta=0.1, cfl=0.4)
+
+    # -- parameters -------------------------------------------------------------------------
+    def wave(self, cfg) -> StokesWave:
+        try:
+            if cfg["deep"]:
+                w = StokesWave(cfg["H"], L=cfg["L"], depth=cfg["depth"], deep=True, g=G,
+                               rho=1000.0)
+            else:
+                h = cfg["water_depth"] or cfg["depth"]
+                w = StokesWave(cfg["H"], L=cfg["L"], depth=h, g=G, rho=1000.0)
+            w.check_tank(cfg["depth"])
+        except StokesError as exc:
+            raise ConfigError(f"scene '{self.name}': {exc}") from None
+        return w
+
+    def check(self, cfg):
+        dx = cfg["dx"]
+        for name in ("L", "depth"):
+            n = cfg[name] / dx
+            if abs(n - round(n)) > 1e-6:
+                raise ConfigError(f"parameter 'dx': value {dx!r} does not divide {name} = "
+                                  f"{cfg[name]!r} m into whole cells ({n:.6g}); allowed: "
+                                  f"{name}/dx a whole number")
+        if cfg["H"] / dx < 2.0:
+            raise ConfigError(f"parameter 'dx': value {dx!r} is too coarse for H = {cfg['H']!r} m; "
+                              f"allowed: dx <= H/2 = {cfg['H'] / 2!r}")
+        if cfg["L"] / dx < 16:
+            raise ConfigError(f"parameter 'dx': value {dx!r}; allowed: dx <= L/16 = {cfg['L'] / 16!r}")
+        self.wave(cfg)
+
+    def t_ramp(self, cfg, wave) -> float:
+        return 0.0 if cfg["developed"] else cfg["ramp_periods"] * wave.T
+
+    def window(self, cfg, wave) -> tuple[float, float]:
+        t0 = 0.0 if cfg["developed"] else (cfg["ramp_periods"] + 1.0) * wave.T
+        return t0, cfg["t_end"]
+
+    # -- build ------------------------------------------------------------------------------
+    def build(self, cfg):
+        dx, L, d = cfg["dx"], cfg["L"], cfg["depth"]
+        wave = self.wave(cfg)
+        fc = fluid_config(cfg, dim=2)
+        periodic = [(0, 0.0, L)]
+        fc.periodic = periodic
+        water = lattice((0.0, -d), (L, 0.0), dx, 2)
+        floor = box_walls((0.0, -d), (L, 0.0), dx, 2, cfg["layers"], sides=[(1, 0)])
+        P = new_particles(water, floor, wall_groups=np.zeros(len(floor), dtype=np.int16))
+        eos_id = eos_mod.EOS[fc.eos]
+        initialise(P, dx, fc.up, fc.g, eos_id, fc.rho0, fc.c0, fc.gamma, 2)  # masses, still water
+        maker = WaveMaker(wave, dim=2, t_ramp=self.t_ramp(cfg, wave), periodic=periodic,
+                          tank_depth=d)
+        if cfg["developed"]:
+            developed_start(P, wave, 2,
+                            lambda p: eos_mod.density(p + fc.p0, eos_id, fc.rho0, fc.c0, fc.gamma, fc.p0),
+                            periodic=periodic)
+        walls = Walls()
+        walls.add(0, maker)
+        yg = -0.5 * d
+        gauges = Gauges(
+            pressure=[PressureGauge("p_deep", (0.5 * L, yg, 0.0), radius=2.0 * fc.h)],
+            level=[LevelGauge(f"eta_g{i}", (i * L / N_GAUGES, -0.5 * d, 0.0), (0, 1, 0),
+                              0.5 * d + 2.0 * cfg["H"]) for i in range(N_GAUGES)],
+            kernel_id=KERNELS[fc.kernel], h=fc.h, dim=2)
+        fc.domain = ((-L, -d - 2.0 * cfg["H"] - (cfg["layers"] + 2) * dx, -1.0),
+                     (2.0 * L, 3.0 * cfg["H"], 1.0))
+        # tracers: fluid labels nearest (L/2, -f d), f in TRACER_DEPTHS (the top row for f = 0)
+        nf = len(water)
+        tracers = []
+        for f in TRACER_DEPTHS:
+            target = np.array([0.5 * L, -f * d - 0.5 * dx])
+            tracers.append(int(np.argmin(np.sum((water[:, :2] - target) ** 2, axis=1))))
+        labels = P.x0[tracers].copy()
+        solver = FluidSolver(fc, P, walls=walls, gauges=gauges)
+        model = StokesModel(solver)
+        model.wave, model.maker, model.tracer_gids, model.tracer_labels = wave, maker, tracers, labels
+        model.n_fluid = nf
+        return model
+
+    # -- metrics ----------------------------------------------------------------------------
+    def metrics(self, model, series, cfg):
+        wave, maker = model.wave, model.maker
+        T, H, d, L = wave.T, wave.H, cfg["depth"], cfg["L"]
+        t0, t1 = self.window(cfg, wave)
+        gz = series["gauges.csv"]
+        t = np.asarray(gz["t"])
+        inw = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+        out: dict[str, float] = {}
+        heights, crests, troughs, periods, h_times = [], [], [], [], []
+        for i in range(N_GAUGES):
+            eta = np.asarray(gz[f"eta_g{i}"])
+            waves = zero_upcrossing_waves(t[inw], eta[inw])
+            if len(waves["H"]) == 0:
+                out[f"height_err_g{i}"] = out[f"period_err_g{i}"] = float("nan")
+                continue
+            out[f"height_err_g{i}"] = abs(np.mean(waves["H"]) - H) / H
+            out[f"period_err_g{i}"] = abs(np.mean(waves["T"]) - T) / T
+            heights.append(waves["H"])
+            h_times.append(waves["t"])
+            crests.append(waves["crest"])
+            troughs.append(waves["trough"])
+            periods.append(waves["T"])
+        nan = float("nan")
+        out["height_error_rel"] = max((out[f"height_err_g{i}"] for i in range(N_GAUGES)), default=nan)
+        out["period_error_rel"] = max((out[f"period_err_g{i}"] for i in range(N_GAUGES)), default=nan)
+        if heights:
+            allc, allt = np.concatenate(crests), np.concatenate(troughs)
+            out["crest_error_rel"] = abs(np.mean(allc) - wave.crest) / abs(wave.crest)
+            out["trough_error_rel"] = abs(np.mean(allt) - wave.trough) / abs(wave.trough)
+            hh, tt = np.concatenate(heights), np.concatenate(h_times)
+            if len(hh) >= 3 and np.ptp(tt) > 0:
+                slope = np.polyfit(tt, hh, 1)[0]
+                out["height_decay_rel"] = -slope * 10.0 * T / H
+            else:
+                out["height_decay_rel"] = nan
+        else:
+            out["crest_error_rel"] = out["trough_error_rel"] = out["height_decay_rel"] = nan
+        # mass: mean level over all gauges in the first and the last period of the run
+        lev = np.mean([np.asarray(gz[f"eta_g{i}"]) for i in range(N_GAUGES)], axis=0)
+        first = t <= t[0] + T
+        last = t >= t[-1] - T
+        out["mass_error_rel"] = abs(np.nanmean(lev[last]) - np.nanmean(lev[first])) / d \
+            if t[-1] - t[0] >= 2 * T else nan
+        # deep pressure gauge
+        fc = model.solver.cfg
+        yg = -0.5 * d
+        eos_id = eos_mod.EOS[fc.eos]
+        rho_h = eos_mod.hydrostatic_density(-yg, fc.g, eos_id, fc.rho0, fc.c0, fc.gamma)
+        p_h, c_tmp = np.zeros(1), np.zeros(1)
+        eos_mod.pressure(np.array([float(rho_h)]), p_h, c_tmp, 1, eos_id, fc.rho0, fc.c0, fc.gamma,
+                         fc.p0, -math.inf)
+        tw = t[inw]
+        if len(tw):
+            p_th = p_h[0] + wave.dynamic_pressure(0.5 * L, yg, tw) * maker_amp(maker, tw)
+            dp = np.asarray(gz["p_deep"])[inw] - p_th
+            out["p_deep_error_rel"] = float(np.sqrt(np.mean(dp ** 2))) / (fc.rho0 * fc.g * wave.a
+                                                                           * math.exp(wave.k * yg))
+        else:
+            out["p_deep_error_rel"] = nan
+        # tracers
+        tr = series.get("tracers.csv")
+        w_rms, w_eu, drift = [], [], []
+        if tr is not None:
+            tt = np.asarray(tr["t"])
+            inw_t = (tt >= t0 - 1e-9) & (tt <= t1 + 1e-9)
+            for j, label in enumerate(model.tracer_labels):
+                x = unwrap_periodic(np.asarray(tr[f"tr{j}_x"]), L)
+                y = np.asarray(tr[f"tr{j}_y"])
+                w = np.asarray(tr[f"tr{j}_w"])
+                XL = np.array([maker.lagrangian(label[None, :], ti)[1][0, 1] for ti in tt[inw_t]])
+                scale = wave.a * wave.sigma
+                w_rms.append(float(np.sqrt(np.mean((w[inw_t] - XL) ** 2))) / scale)
+                ue = wave.w(x[inw_t], y[inw_t], tt[inw_t])
+                w_eu.append(float(np.sqrt(np.mean((w[inw_t] - ue) ** 2))) / scale)
+                Us = float(wave.stokes_drift(label[1]))
+                TL = 2.0 * math.pi / (wave.sigma - wave.k * Us)
+                U = mean_drift_speed(tt[inw_t], x[inw_t], TL)
+                drift.append(abs(U - Us) / Us if Us > 0 else nan)
+                out[f"w_rms_tr{j}"] = w_rms[-1]
+                out[f"drift_err_tr{j}"] = drift[-1]
+        out["w_tracer_rms_rel"] = max(w_rms) if w_rms else nan
+        out["w_tracer_rms_euler_rel"] = max(w_eu) if w_eu else nan
+        out["drift_error_rel"] = max(drift) if drift else nan
+        return out
+
+
+def maker_amp(maker: WaveMaker, t) -> np.ndarray:
+    """Amplitude factor r(t) of the wave maker's ramp (1 after the ramp)."""
+    return np.array([maker.ramp(float(ti))[0] for ti in np.atleast_1d(t)])
+
+
+def unwrap_periodic(x: np.ndarray, L: float) -> np.ndarray:
+    """Undo the periodic wrapping of a sampled coordinate (jumps of about L between samples)."""
+    jumps = np.round(np.diff(x) / L)
+    return x - L * np.concatenate([[0.0], np.cumsum(jumps)])
+
+
+def mean_drift_speed(t: np.ndarray, x: np.ndarray, TL: float) -> float:
+    """Mean speed from the mean positions over the first and the last full orbit period TL."""
+    if len(t) < 4 or t[-1] - t[0] < 2.0 * TL:
+        return float("nan")
+    a = t <= t[0] + TL
+    b = t >= t[-1] - TL
+    xa = np.trapezoid(x[a], t[a]) / (t[a][-1] - t[a][0])
+    xb = np.trapezoid(x[b], t[b]) / (t[b][-1] - t[b][0])
+    ta = 0.5 * (t[a][0] + t[a][-1])
+    tb = 0.5 * (t[b][0] + t[b][-1])
+    return float((xb - xa) / (tb - ta))
+
+
+def zero_upcrossing_waves(t: np.ndarray, eta: np.ndarray) -> dict[str, np.ndarray]:
+    """Individual waves between zero up-crossings of eta - mean(eta): height, crest, trough,
+    period and mid time. Extremes refined by a parabola through the sample and its neighbours."""
+    ok = np.isfinite(eta)
+    t, eta = t[ok], eta[ok]
+    out = {k: np.zeros(0) for k in ("H", "crest", "trough", "T", "t")}
+    if len(t) < 8:
+        return out
+    e = eta - np.mean(eta)
+    idx = np.nonzero((e[:-1] < 0.0) & (e[1:] >= 0.0))[0]
+    tc = t[idx] - e[idx] * (t[idx + 1] - t[idx]) / (e[idx + 1] - e[idx])
+    Hs, cs, trs, Ts, tm = [], [], [], [], []
+    for a, b, ta, tb in zip(idx[:-1], idx[1:], tc[:-1], tc[1:]):
+        seg = slice(a + 1, b + 1)
+        crest = _peak(eta, a + 1 + int(np.argmax(eta[seg])), +1)
+        trough = _peak(eta, a + 1 + int(np.argmin(eta[seg])), -1)
+        Hs.append(crest - trough)
+        cs.append(crest)
+        trs.append(trough)
+        Ts.append(tb - ta)
+        tm.append(0.5 * (ta + tb))
+    return {"H": np.array(Hs), "crest": np.array(cs), "trough": np.array(trs),
+            "T": np.array(Ts), "t": np.array(tm)}
+
+
+def _peak(y, i, sign):
+    if 0 < i < len(y) - 1:
+        y0, y1, y2 = y[i - 1], y[i], y[i + 1]
+        den = y0 - 2.0 * y1 + y2
+        if den * sign < 0.0:
+            return y1 - 0.125 * (y2 - y0) ** 2 / den
+    return y[i]
+
+
+class StokesModel(FluidModel):
+    """FluidModel plus tracer paths (tracers.csv: x, y, u, w of each tracer)."""
+
+    def sample(self):
+        out = super().sample()
+        P = self.solver.P
+        n = P.n_local
+        row = np.empty(n, dtype=np.int64)
+        row[P.gid[:n]] = np.arange(n)
+        rec = {}
+        for j, gid in enumerate(self.tracer_gids):
+            i = row[gid]
+            rec[f"tr{j}_x"] = float(P.x[i, 0])
+            rec[f"tr{j}_y"] = float(P.x[i, 1])
+            rec[f"tr{j}_u"] = float(P.v[i, 0])
+            rec[f"tr{j}_w"] = float(P.v[i, 1])
+        out["tracers.csv"] = rec
+        return out
+
+
+class Stokes294(StokesScene):
+    name = "stokes-294"
+    summary = "2D periodic tank, second-order Stokes wave H 16 m, L 294 m, depth 24 m (paper fig. 2)"
+    H_default, L_default, depth_default, dx_default, c0_default = 16.0, 294.0, 24.0, 0.5, 80.0
+    report_values = (2.0, 1.0, 0.5)  # H/dx = 8, 16, 32
+    report_overrides = {"output_dt": 0.0, "progress_s": 0.0}
+
+
+class Stokes735(StokesScene):
+    name = "stokes-73.5"
+    summary = "2D periodic tank, second-order Stokes wave H 4 m, L 73.5 m, depth 6 m (paper fig. 3)"
+    report_values = (0.5, 0.25, 0.125)  # H/dx = 8, 16, 32
+    report_overrides = {"output_dt": 0.0, "progress_s": 0.0}
+
+
+class Stokes735Developed(Stokes735):
+    name = "stokes-73.5-developed"
+    summary = "stokes-73.5 started on the developed wave field (no ramp), for the report"
+    developed_default = True
+
+
+SCENES = [Stokes294(), Stokes735(), Stokes735Developed()]

@@ -1,0 +1,65 @@
+"""Walls made of boundary particles: fixed, or moved on a prescribed path.
+
+A wall is a group of boundary rows (``Particles.group``). A moving group has a motion object
+with one method,
+
+    motion.evaluate(t, x0, x_out, v_out)
+
+that writes positions and velocities at time t of the group's particles from their label
+positions x0 (n, 3). The wave maker gives the floor the Lagrangian displacement of the
+undisturbed wave this way; :class:`Translation` below covers a wall moved as a whole.
+Fixed groups are never touched after the start.
+"""
+from __future__ import annotations
+
+from typing import Callable, Protocol
+
+import numpy as np
+
+
+class Motion(Protocol):
+    def evaluate(self, t: float, x0: np.ndarray, x_out: np.ndarray, v_out: np.ndarray) -> None:
+        ...
+
+
+class Translation:
+    """Rigid translation: x = x0 + d(t), v = d'(t); d and d' return 3-vectors."""
+
+    def __init__(self, d: Callable[[float], np.ndarray], d_dot: Callable[[float], np.ndarray]):
+        self.d, self.d_dot = d, d_dot
+
+    def evaluate(self, t, x0, x_out, v_out):
+        np.add(x0, np.asarray(self.d(t), dtype=float), out=x_out)
+        v_out[:] = np.asarray(self.d_dot(t), dtype=float)
+
+
+class Walls:
+    """Prescribed motions of boundary groups; rows are found again after every resort."""
+
+    def __init__(self):
+        self.motions: dict[int, Motion] = {}
+        self._rows: dict[int, np.ndarray] = {}
+        self._buf: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def add(self, group: int, motion: Motion) -> None:
+        if group < 0:
+            raise ValueError(f"wall group must be >= 0, got {group!r}")
+        self.motions[int(group)] = motion
+
+    def reindex(self, P) -> None:
+        """Find each moving group's local rows (after the neighbour search sorted them)."""
+        g = P.group[: P.n_local]
+        for grp in self.motions:
+            rows = np.nonzero(g == grp)[0]
+            self._rows[grp] = rows
+            if grp not in self._buf or self._buf[grp][0].shape[0] != rows.shape[0]:
+                self._buf[grp] = (np.empty((rows.shape[0], 3)), np.empty((rows.shape[0], 3)))
+
+    def move(self, P, t: float) -> None:
+        """Set positions and velocities of every moving group at time t."""
+        for grp, motion in self.motions.items():
+            rows = self._rows[grp]
+            xb, vb = self._buf[grp]
+            motion.evaluate(t, P.x0[rows], xb, vb)
+            P.x[rows] = xb
+            P.v[rows] = vb

@@ -1,0 +1,288 @@
+"""The one neighbour search: cell-linked lists, particles sorted by cell, Verlet lists with a skin.
+
+Particles interact when closer than the kernel support r_s = 2h. Lists are built with the
+radius r_c = r_s + skin and kept while no particle has moved more than skin/2 since the build
+(then no pair can have come closer than r_s unseen; the paper: the search "does not need to be
+repeated at each computational cycle"). Periodic images are ghost rows (Particles docstring)
+made at each build for the particles within r_c of a periodic face, so the lists span the faces.
+
+The cell grid also answers point queries (gauges) through :func:`query_points`.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def _cell_coords(x, n, lo, inv_cell, ncell):
+    cid = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        ix = int((x[i, 0] - lo[0]) * inv_cell)
+        iy = int((x[i, 1] - lo[1]) * inv_cell)
+        iz = int((x[i, 2] - lo[2]) * inv_cell)
+        ix = min(max(ix, 0), ncell[0] - 1)
+        iy = min(max(iy, 0), ncell[1] - 1)
+        iz = min(max(iz, 0), ncell[2] - 1)
+        cid[i] = (iz * ncell[1] + iy) * ncell[0] + ix
+    return cid
+
+
+@njit(cache=True)
+def _bin(cid, ncells_total):
+    """Counting sort of rows by cell: returns (cell_start, rows in cell order)."""
+    n = cid.shape[0]
+    start = np.zeros(ncells_total + 1, dtype=np.int64)
+    for i in range(n):
+        start[cid[i] + 1] += 1
+    for c in range(ncells_total):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        c = cid[i]
+        order[fill[c]] = i
+        fill[c] += 1
+    return start, order
+
+
+@njit(cache=True, parallel=True)
+def _count(q, x, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self):
+    """Number of rows of x within sqrt(rc2) of each of the first n_query points of q."""
+    counts = np.zeros(n_query + 1, dtype=np.int64)
+    for i in prange(n_query):
+        ix = min(max(int((q[i, 0] - lo[0]) * inv_cell), 0), ncell[0] - 1)
+        iy = min(max(int((q[i, 1] - lo[1]) * inv_cell), 0), ncell[1] - 1)
+        iz = min(max(int((q[i, 2] - lo[2]) * inv_cell), 0), ncell[2] - 1)
+        k = 0
+        for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
+            for cy in range(max(iy - reach, 0), min(iy + reach + 1, ncell[1])):
+                row = (cz * ncell[1] + cy) * ncell[0]
+                c0 = row + max(ix - reach, 0)
+                c1 = row + min(ix + reach + 1, ncell[0])
+                for s in range(start[c0], start[c1]):
+                    j = order[s]
+                    if exclude_self and j == i:
+                        continue
+                    d0 = q[i, 0] - x[j, 0]
+                    d1 = q[i, 1] - x[j, 1]
+                    d2 = q[i, 2] - x[j, 2]
+                    if d0 * d0 + d1 * d1 + d2 * d2 < rc2:
+                        k += 1
+        counts[i + 1] = k
+    return counts
+
+
+@njit(cache=True, parallel=True)
+def _fill(q, x, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self,
+          nbr_start, nbr):
+    """The rows counted by _count, in cell order, into nbr[nbr_start[i]:nbr_start[i+1]]."""
+    for i in prange(n_query):
+        ix = min(max(int((q[i, 0] - lo[0]) * inv_cell), 0), ncell[0] - 1)
+        iy = min(max(int((q[i, 1] - lo[1]) * inv_cell), 0), ncell[1] - 1)
+        iz = min(max(int((q[i, 2] - lo[2]) * inv_cell), 0), ncell[2] - 1)
+        k = nbr_start[i]
+        for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
+            for cy in range(max(iy - reach, 0), min(iy + reach + 1, ncell[1])):
+                row = (cz * ncell[1] + cy) * ncell[0]
+                c0 = row + max(ix - reach, 0)
+                c1 = row + min(ix + reach + 1, ncell[0])
+                for s in range(start[c0], start[c1]):
+                    j = order[s]
+                    if exclude_self and j == i:
+                        continue
+                    d0 = q[i, 0] - x[j, 0]
+                    d1 = q[i, 1] - x[j, 1]
+                    d2 = q[i, 2] - x[j, 2]
+                    if d0 * d0 + d1 * d1 + d2 * d2 < rc2:
+                        nbr[k] = j
+                        k += 1
+
+
+@njit(cache=True)
+def _max_disp2(x, x_build, n):
+    m = 0.0
+    for i in range(n):
+        d0 = x[i, 0] - x_build[i, 0]
+        d1 = x[i, 1] - x_build[i, 1]
+        d2 = x[i, 2] - x_build[i, 2]
+        d = d0 * d0 + d1 * d1 + d2 * d2
+        if d > m:
+            m = d
+    return m
+
+
+@njit(cache=True)
+def _periodic_images(x, n, axis, lo, hi, rc, src, shift, n_src):
+    """Indices (and signs) of the rows within rc of the faces lo/hi along axis."""
+    L = hi - lo
+    sel = np.empty(2 * n, dtype=np.int64)
+    sgn = np.empty(2 * n, dtype=np.float64)
+    k = 0
+    for i in range(n):
+        xi = x[i, axis]
+        if xi < lo + rc:
+            sel[k] = i
+            sgn[k] = 1.0
+            k += 1
+        if xi >= hi - rc:
+            sel[k] = i
+            sgn[k] = -1.0
+            k += 1
+    return sel[:k], sgn[:k] * L
+
+
+@njit(cache=True, parallel=True)
+def refresh_ghosts(a, n_local, ghost_src, ghost_shift, with_shift):
+    """Copy source rows into ghost rows: a[n_local + g] = a[src[g]] (+ shift for positions)."""
+    for g in prange(ghost_src.shape[0]):
+        s = ghost_src[g]
+        for d in range(a.shape[1]):
+            a[n_local + g, d] = a[s, d] + (ghost_shift[g, d] if with_shift else 0.0)
+
+
+@njit(cache=True, parallel=True)
+def refresh_ghosts_1d(a, n_local, ghost_src):
+    for g in prange(ghost_src.shape[0]):
+        a[n_local + g] = a[ghost_src[g]]
+
+
+class NeighbourSearch:
+    """Cell-sorted Verlet lists over a Particles object, with periodic images.
+
+    Parameters
+    ----------
+    support : kernel support radius r_s = 2h [m]
+    skin : extra radius of the lists [m]; lists are rebuilt once a particle moved skin/2
+    periodic : tuple of (axis, lo, hi) for each periodic axis
+    """
+
+    def __init__(self, support: float, skin: float, periodic=()):
+        if support <= 0 or skin < 0:
+            raise ValueError(f"support {support!r} must be > 0 and skin {skin!r} >= 0")
+        self.support = float(support)
+        self.skin = float(skin)
+        self.rc = self.support + self.skin
+        self.periodic = tuple((int(a), float(lo), float(hi)) for a, lo, hi in periodic)
+        for a, lo, hi in self.periodic:
+            if hi - lo < 2 * self.rc:
+                raise ValueError(f"periodic axis {a}: length {hi - lo!r} m is shorter than twice "
+                                 f"the interaction radius {self.rc!r} m")
+        self.builds = 0
+        self.nbr_start = np.zeros(1, dtype=np.int64)
+        self.nbr = np.zeros(0, dtype=np.int64)
+        self.x_build = np.zeros((0, 3))
+
+    # -- grid -----------------------------------------------------------------------------
+    def _grid(self, x, n):
+        lo = x[:n].min(axis=0) - 1e-9
+        hi = x[:n].max(axis=0) + 1e-9
+        cell = self.rc
+        ncell = np.maximum(((hi - lo) / cell).astype(np.int64), 1)
+        # bound the number of cells for very sparse scenes (a falling body far from the water)
+        while np.prod(ncell) > max(8 * n, 1000):
+            cell *= 1.5
+            ncell = np.maximum(((hi - lo) / cell).astype(np.int64), 1)
+        inv_cell = 1.0 / cell
+        return lo, inv_cell, ncell, cell
+
+    def needs_rebuild(self, P, margin: float = 0.0) -> bool:
+        """True when a local row has moved more than skin/2 - margin since the last build."""
+        if self.x_build.shape[0] != P.n_local:
+            return True
+        lim = 0.5 * self.skin - margin
+        return lim <= 0 or _max_disp2(P.x, self.x_build, P.n_local) > lim * lim
+
+    def build(self, P, sort: bool = True) -> None:
+        """Wrap periodic positions, sort local rows by cell, make ghosts, fill the lists."""
+        n = P.n_local
+        for a, lo, hi in self.periodic:
+            xa = P.x[:n, a]
+            np.subtract(xa, lo, out=xa)
+            np.mod(xa, hi - lo, out=xa)
+            np.add(xa, lo, out=xa)
+        if sort and n > 0:
+            lo, inv_cell, ncell, _ = self._grid(P.x, n)
+            cid = _cell_coords(P.x, n, lo, inv_cell, ncell)
+            P.permute_local(np.argsort(cid, kind="stable"))
+        self._make_ghosts(P)
+        nt = P.n
+        lo, inv_cell, ncell, cell = self._grid(P.x, nt)
+        cid = _cell_coords(P.x, nt, lo, inv_cell, ncell)
+        start, order = _bin(cid, int(np.prod(ncell)))
+        reach = int(np.ceil(self.rc / cell - 1e-12))
+        rc2 = self.rc * self.rc
+        counts = _count(P.x, P.x, n, lo, inv_cell, ncell, start, order, rc2, reach, True)
+        np.cumsum(counts, out=counts)
+        nbr = np.empty(counts[-1], dtype=np.int64)
+        _fill(P.x, P.x, n, lo, inv_cell, ncell, start, order, rc2, reach, True, counts, nbr)
+        self.nbr_start, self.nbr = counts, nbr
+        self.grid = (lo, inv_cell, ncell, cell, start, order)
+        self.x_build = P.x[:n].copy()
+        self.builds += 1
+
+    def _make_ghosts(self, P) -> None:
+        n = P.n_local
+        src = np.arange(n, dtype=np.int64)
+        shift = np.zeros((n, 3))
+        xs = P.x[:n].copy()
+        g_src, g_shift = [], []
+        for a, lo, hi in self.periodic:
+            sel, s = _periodic_images(xs, xs.shape[0], a, lo, hi, self.rc, src, shift, n)
+            new_shift = shift[sel].copy()
+            new_shift[:, a] += s
+            g_src.append(src[sel])
+            g_shift.append(new_shift)
+            # images of images make the corners when several axes are periodic
+            src = np.concatenate([src, src[sel]])
+            shift = np.concatenate([shift, new_shift])
+            xs = P.x[src] + shift
+        if g_src:
+            gs = np.concatenate(g_src)
+            gsh = np.concatenate(g_shift)
+        else:
+            gs = np.zeros(0, dtype=np.int64)
+            gsh = np.zeros((0, 3))
+        P.reserve(n + gs.shape[0])
+        P.n_ghost = gs.shape[0]
+        P.ghost_src, P.ghost_shift = gs, gsh
+        self.refresh(P, positions=True)
+
+    def refresh(self, P, positions: bool = True, arrays=None) -> None:
+        """Copy source state into the ghost rows (positions shifted by their image offset)."""
+        if P.n_ghost == 0:
+            return
+        if positions:
+            refresh_ghosts(P.x, P.n_local, P.ghost_src, P.ghost_shift, True)
+        names = ("v", "rho", "m", "kind", "group", "gid", "p", "c") if arrays is None else arrays
+        for name in names:
+            a = getattr(P, name) if isinstance(name, str) else name
+            if a.ndim == 2:
+                refresh_ghosts(a, P.n_local, P.ghost_src, P.ghost_shift, False)
+            else:
+                refresh_ghosts_1d(a, P.n_local, P.ghost_src)
+
+    # -- queries --------------------------------------------------------------------------
+    def query_points(self, q: np.ndarray, radius: float, x: np.ndarray):
+        """CSR (start, rows) of the rows of x within ``radius`` of each point q (n, 3).
+
+        Uses the grid of the last build; rows have moved less than skin/2 since, so the cells
+        searched cover radius + skin/2.
+        """
+        lo, inv_cell, ncell, cell, start, order = self.grid
+        reach = int(np.ceil((radius + 0.5 * self.skin) / cell - 1e-12))
+        q = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, 3)
+        r2 = radius * radius
+        counts = _count(q, x, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False)
+        np.cumsum(counts, out=counts)
+        rows = np.empty(counts[-1], dtype=np.int64)
+        _fill(q, x, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False, counts, rows)
+        return counts, rows
+
+
+def brute_force_pairs(x: np.ndarray, n_query: int, radius: float):
+    """Reference oracle for tests: sorted (i, j) pairs, i < n_query, j any row, i != j."""
+    d = np.linalg.norm(x[:n_query, None, :] - x[None, :, :], axis=2)
+    i, j = np.nonzero(d < radius)
+    keep = i != j
+    return sorted(zip(i[keep].tolist(), j[keep].tolist()))

@@ -1,0 +1,307 @@
+"""The weakly compressible SPH solver: composes the kernels of this package into time steps.
+
+Physics in the step (see integrator.py for the stages): neighbour lists (neighbours.py),
+EOS (eos.py), interactions (forces.py: eqs. 1-4 and delta-SPH), walls (boundaries.py),
+optional Shepard re-initialisation, the time-step controller and the stability guard.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from . import eos, forces, integrator
+from .boundaries import Walls
+from .kernels import KERNELS, SUPPORT, sigma
+from .neighbours import NeighbourSearch
+from .particles import Kind, Particles
+
+
+class StabilityError(RuntimeError):
+    """The run became unstable; the message names step, time, particle and quantity."""
+
+
+@dataclass
+class FluidConfig:
+    """Every fluid option, with its default. Units SI."""
+
+    dim: int = 2                 #: 2 (x, y; y up) or 3 (x, y, z; z up)
+    dx: float = 0.01             #: particle spacing [m]
+    h_factor: float = 1.3        #: smoothing length h = h_factor * dx
+    kernel: str = "cubic"        #: "cubic" spline or "wendland" C2
+    rho0: float = 1000.0         #: reference density [kg/m^3]
+    c0: float = 20.0             #: reference speed of sound [m/s]
+    eos: str = "tait"            #: "tait" (eq. 5) or "linear"
+    gamma: float = 7.0           #: Tait exponent
+    p0: float = 0.0              #: background pressure of the EOS [Pa]
+    p_min: float = -math.inf     #: cut-off (minimum) pressure [Pa]
+    alpha: float = 0.02          #: artificial viscosity, linear term (eq. 3)
+    beta: float = 0.0            #: artificial viscosity, quadratic term (eq. 3)
+    varphi: float = 0.1          #: eq. 3 singularity guard, in units of h
+    xsph: float = 0.0            #: XSPH epsilon (eq. 4); 0: off, nothing allocated
+    delta: float = 0.0           #: delta-SPH density diffusion coefficient; 0: off
+    shepard_every: int = 0       #: Shepard density re-initialisation every N steps; 0: off
+    g: float = 9.81              #: gravity magnitude, along -up [m/s^2]
+    cfl: float = 0.7             #: dt = cfl * min(acoustic, force) limits (the paper: about 0.7)
+    skin: float = 0.4            #: Verlet skin in units of h
+    periodic: list = field(default_factory=list)  #: [(axis, lo, hi), ...]
+    domain: tuple | None = None  #: ((lo x,y,z), (hi x,y,z)) a particle may not leave [m]
+    dt_floor: float = 1e-3       #: stop when dt falls below this fraction of the first dt
+
+    def check(self) -> None:
+        def bad(name, allowed):
+            raise ValueError(f"fluid option '{name}' = {getattr(self, name)!r}: allowed {allowed}")
+        if self.dim not in (2, 3):
+            bad("dim", "2 or 3")
+        for name in ("dx", "h_factor", "rho0", "c0", "gamma", "cfl", "g"):
+            if not (getattr(self, name) >= 0 and math.isfinite(getattr(self, name))):
+                bad(name, "a finite number > 0")
+        if self.dx <= 0 or self.c0 <= 0 or self.rho0 <= 0:
+            bad("dx" if self.dx <= 0 else "c0" if self.c0 <= 0 else "rho0", "> 0")
+        if self.kernel not in KERNELS:
+            bad("kernel", " or ".join(KERNELS))
+        if self.eos not in eos.EOS:
+            bad("eos", " or ".join(eos.EOS))
+        if not 0 < self.cfl <= 1.0:
+            bad("cfl", "in (0, 1]")
+        for name in ("alpha", "beta", "xsph", "delta", "skin"):
+            if getattr(self, name) < 0:
+                bad(name, ">= 0")
+        if self.xsph > 1.0:
+            bad("xsph", "in [0, 1]")
+
+    @property
+    def h(self) -> float:
+        return self.h_factor * self.dx
+
+    @property
+    def up(self) -> int:
+        return self.dim - 1
+
+    @property
+    def gvec(self) -> np.ndarray:
+        g = np.zeros(3)
+        g[self.up] = -self.g
+        return g
+
+
+class FluidSolver:
+    """State and time stepping of the fluid on this process."""
+
+    def __init__(self, cfg: FluidConfig, P: Particles, walls: Walls | None = None,
+                 gauges=None, allreduce_min=None):
+        cfg.check()
+        self.cfg, self.P = cfg, P
+        self.walls = walls or Walls()
+        self.gauges = gauges
+        self.kernel_id = KERNELS[cfg.kernel]
+        self.eos_id = eos.EOS[cfg.eos]
+        self.h = cfg.h
+        self.s = sigma(self.kernel_id, cfg.dim, self.h)
+        self.g = cfg.gvec
+        self.search = NeighbourSearch(SUPPORT * self.h, cfg.skin * self.h, cfg.periodic)
+        self.allreduce_min = allreduce_min or (lambda value: value)
+        #: callables hook(solver) run after every momentum stage (stage 4): they may add
+        #: accelerations to P.a[:n_local] at the new positions (contact forces of a coupling)
+        self.force_hooks: list = []
+        self.t = 0.0
+        self.steps = 0
+        if cfg.xsph > 0 and not hasattr(P, "dx_xsph"):
+            raise ValueError("fluid option 'xsph' > 0 needs Particles(..., xsph=True)")
+        self._dx_xsph = P.dx_xsph if cfg.xsph > 0 else np.zeros((1, 3))
+        if cfg.domain is not None:
+            self.lo = np.asarray(cfg.domain[0], dtype=float)
+            self.hi = np.asarray(cfg.domain[1], dtype=float)
+        else:
+            self.lo = np.full(3, -np.inf)
+            self.hi = np.full(3, np.inf)
+        self._last_good = None
+        self._rebuild()
+        self.walls.move(self.P, self.t)
+        self._continuity()  # the XSPH correction of the first drift
+        self._momentum()
+        self.dt = self._next_dt()
+        self.dt_first = self.dt
+
+    # -- pieces of a step -------------------------------------------------------------------
+    def _alloc_scratch(self) -> None:
+        cap = self.P.capacity
+        if getattr(self, "_limits", None) is None or self._limits.shape[0] < cap:
+            self._limits = np.zeros((cap, 3))
+            self._tmp = np.zeros(cap)
+
+    def _rebuild(self) -> None:
+        self.search.build(self.P)
+        self.walls.reindex(self.P)
+        self._alloc_scratch()
+
+    def _continuity(self) -> None:
+        """Stage 3's rates: D rho/Dt (and XSPH) at the current positions and velocities."""
+        cfg, P, S = self.cfg, self.P, self.search
+        if P.n_ghost:
+            S.refresh(P, positions=True, arrays=("v", "rho"))
+        forces.continuity(P.x, P.v, P.rho, P.m, P.kind, P.n_local, S.nbr_start, S.nbr,
+                          self.kernel_id, self.h, self.s, cfg.xsph, cfg.delta, cfg.c0, cfg.rho0,
+                          self.g, P.drho, self._dx_xsph)
+
+    def _momentum(self) -> None:
+        """Stage 4: EOS on every row, then Dv/Dt of the fluid rows."""
+        cfg, P, S = self.cfg, self.P, self.search
+        if P.n_ghost:
+            S.refresh(P, positions=False, arrays=("rho",))
+        eos.pressure(P.rho, P.p, P.c, P.n, self.eos_id, cfg.rho0, cfg.c0, cfg.gamma, cfg.p0, cfg.p_min)
+        forces.momentum(P.x, P.v, P.rho, P.p, P.c, P.m, P.kind, P.n_local, S.nbr_start, S.nbr,
+                        self.kernel_id, self.h, self.s, cfg.alpha, cfg.beta,
+                        (cfg.varphi * self.h) ** 2, self.g, P.a, self._limits)
+
+    def add_force_hook(self, hook) -> None:
+        """Register hook(solver); it runs now (for the first step's accelerations) and after
+        every momentum stage. A caller may also lower ``solver.dt`` before a step."""
+        self.force_hooks.append(hook)
+        hook(self)
+        self.dt = min(self.dt, self._next_dt())
+
+    def _next_dt(self) -> float:
+        n = self.P.n_local
+        dt_a, dt_f = integrator.step_limit(self._limits, n, self.h, self.cfg.alpha, self.cfg.beta)
+        self.dt_acoustic, self.dt_force = dt_a, dt_f
+        return self.allreduce_min(self.cfg.cfl * min(dt_a, dt_f))
+
+    def step(self) -> None:
+        """One leap-frog step (integrator.py, stages 1-5) and the stability checks."""
+        cfg, P = self.cfg, self.P
+        dt = self.dt
+        half = 0.5 * dt
+        if self.search.needs_rebuild(P, margin=2.0 * dt * float(np.sqrt(self._max_v2()))):
+            self._rebuild()
+        n = P.n_local
+        self._keep_good()
+        integrator.kick(P.v, P.a, P.kind, n, half)                                 # 1
+        integrator.drift(P.x, P.v, self._dx_xsph, P.kind, n, dt, cfg.xsph > 0)      # 2
+        self.walls.move(P, self.t + dt)
+        self._continuity()                                                         # 3
+        integrator.update_density(P.rho, P.drho, n, dt)
+        self._momentum()                                                           # 4
+        for hook in self.force_hooks:
+            hook(self)
+        integrator.kick(P.v, P.a, P.kind, n, half)                                 # 5
+        self.t += dt
+        self.steps += 1
+        if cfg.shepard_every and self.steps % cfg.shepard_every == 0:
+            self.search.refresh(P, positions=False, arrays=("rho", "m", "kind"))
+            forces.shepard_density(P.x, P.rho, P.m, P.kind, n, self.search.nbr_start,
+                                   self.search.nbr, self.kernel_id, self.h, self.s, self._tmp)
+        self.dt = self._next_dt()
+        self._guard()
+
+    def _max_v2(self) -> float:
+        n = self.P.n_local
+        if n == 0:
+            return 0.0
+        return float(np.max(np.einsum("ij,ij->i", self.P.v[:n], self.P.v[:n])))
+
+    # -- stability guard --------------------------------------------------------------------
+    def _keep_good(self) -> None:
+        n = self.P.n_local
+        if self._last_good is None or self._last_good["x"].shape[0] != n:
+            self._last_good = {k: getattr(self.P, k)[:n].copy() for k in ("x", "v", "rho", "a", "drho")}
+            self._last_good_t = self.t
+            return
+        for k, arr in self._last_good.items():
+            np.copyto(arr, getattr(self.P, k)[:n])
+        self._last_good_t = self.t
+
+    def last_good_state(self) -> dict:
+        """The state at the start of the last step (what a failed step started from)."""
+        st = self.P.state()
+        st.update(t=np.array(self.t), steps=np.array(self.steps), dt=np.array(self.dt),
+                  dt_first=np.array(self.dt_first))
+        if self._last_good is not None:
+            for k, arr in self._last_good.items():
+                st["p_" + k] = arr.copy()
+            st["t"] = np.array(self._last_good_t)
+        return st
+
+    def _fail(self, i: int, what: str) -> None:
+        P = self.P
+        kind = Kind(int(P.kind[i])).name.lower()
+        raise StabilityError(
+            f"unstable at step {self.steps}, t = {self.t:.6g} s: particle gid {int(P.gid[i])} "
+            f"({kind}) at x = {np.array2string(P.x[i], precision=4)} m: {what}")
+
+    def _guard(self) -> None:
+        P = self.P
+        n = P.n_local
+        i, what = integrator.first_bad(P.x, P.v, P.rho, n)
+        if i >= 0:
+            self._fail(i, ("non-finite position", "non-finite velocity",
+                           "non-finite or non-positive density")[what]
+                       + "; reduce 'cfl' or raise 'alpha'")
+        if np.isfinite(self.lo).any() or np.isfinite(self.hi).any():
+            j = integrator.first_outside(P.x, n, self.lo, self.hi)
+            if j >= 0:
+                self._fail(j, f"left the domain [{self.lo}, {self.hi}] m")
+        if not math.isfinite(self.dt) or self.dt < self.cfg.dt_floor * self.dt_first:
+            raise StabilityError(
+                f"unstable at step {self.steps}, t = {self.t:.6g} s: time step {self.dt:.3e} s fell "
+                f"below dt_floor = {self.cfg.dt_floor} x the first step {self.dt_first:.3e} s "
+                f"(acoustic limit {self.dt_acoustic:.3e} s, force limit {self.dt_force:.3e} s)")
+
+    # -- outputs ----------------------------------------------------------------------------
+    def update_pressure(self) -> None:
+        """p, c from the current rho (for sampling and output), ghosts refreshed."""
+        cfg, P = self.cfg, self.P
+        if P.n_ghost:
+            self.search.refresh(P, positions=True, arrays=("rho", "v"))
+        eos.pressure(P.rho, P.p, P.c, P.n, self.eos_id, cfg.rho0, cfg.c0, cfg.gamma, cfg.p0, cfg.p_min)
+
+    def sample_gauges(self) -> dict[str, float]:
+        if self.gauges is None:
+            return {}
+        self.update_pressure()
+        return self.gauges.sample(self.P, self.search, self.t)
+
+    def kinetic_energy(self) -> float:
+        P = self.P
+        n = P.n_local
+        f = P.kind[:n] == Kind.FLUID
+        return float(0.5 * np.sum(P.m[:n][f] * np.einsum("ij,ij->i", P.v[:n][f], P.v[:n][f])))
+
+    def momentum(self) -> np.ndarray:
+        P = self.P
+        n = P.n_local
+        return (P.m[:n, None] * P.v[:n]).sum(axis=0)
+
+    @property
+    def n_particles(self) -> int:
+        return self.P.n_local
+
+    def neighbours_per_particle(self) -> float:
+        n = self.P.n_local
+        return forces.pair_count(self.search.nbr_start, n) / max(n, 1)
+
+    # -- restart ----------------------------------------------------------------------------
+    def state(self) -> dict[str, np.ndarray]:
+        """The full state. Taking it makes the next step rebuild its lists (as a continued run
+        does after load_state), so a run stopped and continued repeats an uninterrupted run
+        bit for bit."""
+        self.search.x_build = np.zeros((0, 3))
+        st = self.P.state()
+        st.update(t=np.array(self.t), steps=np.array(self.steps), dt=np.array(self.dt),
+                  dt_first=np.array(self.dt_first))
+        return st
+
+    def load_state(self, st: dict[str, np.ndarray]) -> None:
+        """Restore a state; the next step rebuilds the lists from the saved row order."""
+        self.P.load_state(st)
+        self.t = float(st["t"])
+        self.steps = int(st["steps"])
+        self.dt = float(st["dt"])
+        self.dt_first = float(st["dt_first"])
+        self.search.x_build = np.zeros((0, 3))  # forces a rebuild before the next step
+        self._alloc_scratch()
+        self._last_good = None
+
+    def config_dict(self) -> dict:
+        return asdict(self.cfg)

@@ -1,0 +1,147 @@
+"""Wave making by moving the floor and the enclosing walls (paper section 3), and the
+developed start.
+
+Method (Groenenboom & Cartwright, section 3): the floor and every wall enclosing the domain
+are given the Lagrangian displacement of the undisturbed wave at their label position, ramped
+from zero to the full amplitude; the fluid then develops the wave through the SPH
+interactions. No paddles. Boundaries live in the same Lagrangian frame as the particles, so
+the floor drifts with the Stokes drift at its depth (a tank shallower than half a wave length
+has a moving floor). Optionally every particle starts on the fully developed field (position,
+velocity, density at t = 0) and there is no ramp at all.
+
+Ramp (amplitude factor r(t), half-cosine, r = r' = 0 at t = 0, r = 1, r' = 0 at t >= T_r)::
+
+    r(t)  = (1 - cos(pi t/T_r))/2                      0 <= t < T_r;   1 after
+    R2(t) = int_0^t r^2 dt' = T_r/4 [3s/2 - (2/pi) sin(pi s) + sin(2 pi s)/(4 pi)],  s = t/T_r
+          = 3 T_r/8 + (t - T_r)                        t >= T_r
+
+The first-order motion scales with r, the second-order terms and the drift with r^2
+(:func:`fluid.stokes.lagrangian_fill`); the boundary velocity is the exact time derivative of
+the boundary position.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .stokes import StokesError, StokesWave, lagrangian_fill
+
+__all__ = ["ramp", "WaveMaker", "developed_start"]
+
+
+def ramp(t: float, t_ramp: float) -> tuple[float, float, float]:
+    """(r, r', int_0^t r^2 dt') of the half-cosine ramp over t_ramp [s]; t_ramp = 0: no ramp."""
+    if t_ramp <= 0.0:
+        return 1.0, 0.0, float(t)
+    if t >= t_ramp:
+        return 1.0, 0.0, 0.375 * t_ramp + (t - t_ramp)
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    s = t / t_ramp
+    ps = math.pi * s
+    r = 0.5 * (1.0 - math.cos(ps))
+    rdot = 0.5 * math.pi / t_ramp * math.sin(ps)
+    R2 = 0.25 * t_ramp * (1.5 * s - (2.0 / math.pi) * math.sin(ps) + math.sin(2.0 * ps) / (4.0 * math.pi))
+    return r, rdot, R2
+
+
+class WaveMaker:
+    """Prescribed motion of a boundary group (the ``fluid.boundaries.Motion`` protocol).
+
+    Parameters
+    ----------
+    wave : the undisturbed wave (:class:`fluid.stokes.StokesWave`); 3D heading from its direction.
+    dim : 2 (labels (x, y, 0), y up) or 3 ((x, y, z), z up), as in fluid.particles.
+    t_ramp : ramp time [s]; None: 2 wave periods (the paper: "typically less than two
+        periods"); 0: no ramp (the developed start).
+    periodic : [(axis, lo, hi), ...] as FluidConfig.periodic; positions are wrapped into the
+        box like the neighbour search wraps fluid particles, and each periodic length must
+        hold a whole number of wave lengths along that axis.
+    tank_depth : depth of the tank below the still-water level [m]; refused when deeper than
+        the wave's water depth (finite-depth theory).
+    """
+
+    def __init__(self, wave: StokesWave, dim: int = 2, t_ramp: float | None = None,
+                 periodic=(), tank_depth: float | None = None):
+        if dim not in (2, 3):
+            raise ValueError(f"WaveMaker: dim = {dim!r}; allowed: 2 or 3")
+        if dim == 2 and abs(wave.direction[1]) > 1e-12:
+            raise StokesError(f"WaveMaker: a 2D tank needs the wave heading along x, got direction "
+                              f"{tuple(wave.direction)}; allowed: (1, 0) or (-1, 0)")
+        self.wave, self.dim = wave, dim
+        self.t_ramp = 2.0 * wave.T if t_ramp is None else float(t_ramp)
+        if not (self.t_ramp >= 0.0 and math.isfinite(self.t_ramp)):
+            raise ValueError(f"WaveMaker: t_ramp = {t_ramp!r} s; allowed: a finite number >= 0")
+        if tank_depth is not None:
+            wave.check_tank(tank_depth)
+        self.wrap_lo = np.zeros(3)
+        self.wrap_len = np.zeros(3)
+        for axis, lo, hi in periodic:
+            axis = int(axis)
+            length = float(hi) - float(lo)
+            if axis == dim - 1:
+                raise StokesError(f"WaveMaker: periodic axis {axis} is the vertical; allowed: "
+                                  f"horizontal axes {list(range(dim - 1))}")
+            lam = wave.periodic_length(axis)
+            if math.isfinite(lam):
+                nw = length / lam
+                if abs(nw - round(nw)) > 1e-6 or round(nw) < 1:
+                    raise StokesError(
+                        f"WaveMaker: periodic length {length:g} m along axis {axis} holds {nw:.6g} "
+                        f"wave lengths ({lam:g} m each); allowed: a whole number >= 1")
+            self.wrap_lo[axis] = float(lo)
+            self.wrap_len[axis] = length
+        self._args = (wave.a, wave.k, wave.sigma, wave._q, wave.phase, wave.direction)
+
+    def ramp(self, t: float) -> tuple[float, float, float]:
+        return ramp(t, self.t_ramp)
+
+    def evaluate(self, t: float, x0: np.ndarray, x_out: np.ndarray, v_out: np.ndarray) -> None:
+        """Positions and velocities at time t of the particles with labels x0 (n, 3) (no allocation)."""
+        r, rdot, R2 = ramp(t, self.t_ramp)
+        a, k, sigma, q, phase, d = self._args
+        lagrangian_fill(x0, self.dim, a, k, sigma, q, phase, d, float(t), r, rdot, R2,
+                        self.wrap_lo, self.wrap_len, x_out, v_out)
+
+    def lagrangian(self, x0: np.ndarray, t: float, wrap: bool = False):
+        """New arrays (X, V): the ramped undisturbed motion of labels x0 (n, 3) at time t
+        (the reference a tracer is compared with)."""
+        x0 = np.ascontiguousarray(np.atleast_2d(np.asarray(x0, dtype=float)))
+        X = np.empty_like(x0)
+        V = np.empty_like(x0)
+        r, rdot, R2 = ramp(t, self.t_ramp)
+        a, k, sigma, q, phase, d = self._args
+        zero = np.zeros(x0.shape[1])
+        lagrangian_fill(x0, self.dim, a, k, sigma, q, phase, d, float(t), r, rdot, R2,
+                        self.wrap_lo[: x0.shape[1]] if wrap else zero,
+                        self.wrap_len[: x0.shape[1]] if wrap else zero, X, V)
+        return X, V
+
+
+def developed_start(P, wave: StokesWave, dim: int, density_of_p, rows=None, periodic=()) -> None:
+    """Put rows of P on the fully developed wave at t = 0 (paper section 3, last option).
+
+    From each row's label x0: position x0 + (xi, zeta), velocity the Lagrangian velocity, and
+    density rho = density_of_p(p) with p the second-order pressure at the new position (gauge
+    pressure, 0 at the surface; the solver's inverse EOS). Masses are left as they are (set
+    them from the still-water state first: the label map preserves area to second order).
+    ``rows``: which local rows (default: all, walls included so that the first step starts
+    consistent); ``periodic`` wraps like the neighbour search.
+    """
+    n = P.n_local
+    rows = np.arange(n) if rows is None else np.asarray(rows)
+    wm = WaveMaker(wave, dim=dim, t_ramp=0.0, periodic=periodic)
+    X0 = np.ascontiguousarray(P.x0[rows])
+    X = np.empty_like(X0)
+    V = np.empty_like(X0)
+    wm.evaluate(0.0, X0, X, V)
+    up = dim - 1
+    if dim == 3:
+        s = wave.s_of(X[:, 0], X[:, 1])
+    else:
+        s = X[:, 0] * wave.direction[0]
+    p = wave.pressure(s, X[:, up], 0.0) - wave.p_atm
+    P.x[rows] = X
+    P.v[rows] = V
+    P.rho[rows] = density_of_p(p)

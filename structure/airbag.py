@@ -1,0 +1,98 @@
+"""Control-volume airbag: one uniform pressure in a closed membrane surface.
+
+Gas model (uniform pressure and temperature, e.g. Wang & Nefske 1988, "A new CAL3D airbag
+inflation model", SAE 880654; here with a prescribed mass flow):
+
+- ideal gas  p V = m R T                      (R specific gas constant [J/(kg K)])
+- mass       dm/dt = mdot_in(t) - mdot_leak,   mdot_leak = rho_gas k A (p - p_amb)+
+             (fabric porosity: Darcy outflow velocity k (p - p_amb) [m/s], k in m/(s Pa),
+             through the bag area A; rho_gas = m / V)
+- temperature: ``isothermal`` (T fixed) or ``adiabatic``: the gas energy equation
+             d(m cv T)/dt = mdot_in cp T_in - mdot_leak cp T - p dV/dt
+- volume     V = sum_faces x0 . (x1 x x2) / 6 (divergence theorem, outward faces)
+- load       (p - p_amb) n dA on each face, a third to each node.
+
+Outputs each step: pressure, volume, gas mass, temperature.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from . import kernels
+from .sections import StructureInputError, check_range
+
+
+class Airbag:
+    """A chamber: faces (nf, 3) of a closed, outward-oriented triangle surface."""
+
+    def __init__(self, faces, R_gas: float = 287.0, T: float = 293.15, p_ambient: float = 101325.0,
+                 mass_flow: Callable[[float], float] | None = None, porosity: float = 0.0,
+                 mode: str = "isothermal", gamma: float = 1.4, T_inflow: float | None = None,
+                 m0: float | None = None, name: str = "airbag"):
+        own = f"Airbag '{name}'"
+        self.name = name
+        self.faces = np.ascontiguousarray(faces, dtype=np.int64)
+        if self.faces.ndim != 2 or self.faces.shape[1] != 3 or self.faces.shape[0] < 4:
+            raise StructureInputError(f"{own}: field 'faces' has shape {self.faces.shape}; allowed: (nf >= 4, 3)")
+        self.R_gas = check_range(own, "R_gas", R_gas, 0.0, None, lo_open=True)
+        self.T = check_range(own, "T", T, 0.0, None, lo_open=True)
+        self.p_ambient = check_range(own, "p_ambient", p_ambient, 0.0, None)
+        self.porosity = check_range(own, "porosity", porosity, 0.0, None)
+        self.gamma = check_range(own, "gamma", gamma, 1.0, None, lo_open=True)
+        if mode not in ("isothermal", "adiabatic"):
+            raise StructureInputError(f"{own}: field 'mode' = {mode!r}; allowed: 'isothermal', 'adiabatic'")
+        self.mode = mode
+        self.T_inflow = self.T if T_inflow is None else check_range(own, "T_inflow", T_inflow, 0.0, None, lo_open=True)
+        self.mass_flow = mass_flow if mass_flow is not None else (lambda t: 0.0)
+        self._m0 = m0
+        self.m = math.nan
+        self.V = math.nan
+        self.area = math.nan
+        self.p = p_ambient
+        self.cv = self.R_gas / (self.gamma - 1.0)
+        self.cp = self.gamma * self.cv
+
+    def start(self, x):
+        """Initial volume from the mesh; gas at ambient pressure unless m0 was given."""
+        f = np.zeros(3 * x.shape[0])
+        V, A = kernels.pressure_forces(self.faces, x, 0.0, f, 3)
+        if V <= 0.0:
+            raise StructureInputError(f"Airbag '{self.name}': enclosed volume {V:g} m^3 <= 0; the faces must "
+                                      f"be closed and oriented outward")
+        self.V, self.area = V, A
+        self.m = self.p_ambient * V / (self.R_gas * self.T) if self._m0 is None else float(self._m0)
+        self.p = self.m * self.R_gas * self.T / V
+        self._dV = 0.0
+        self.mdot_out = 0.0
+
+    def refresh(self, x, f, ndn: int):
+        """Volume at x, pressure from the gas law, then the pressure load into f."""
+        V, A = kernels.pressure_forces(self.faces, x, 0.0, f, ndn)  # adds zero: volume only
+        self._dV = V - self.V if math.isfinite(self.V) else 0.0
+        self.V, self.area = V, A
+        self.p = self.m * self.R_gas * self.T / V
+        kernels.pressure_forces(self.faces, x, self.p - self.p_ambient, f, ndn)
+
+    def update_gas(self, t: float, dt: float):
+        """Gas mass (and temperature) over dt with the current volume change."""
+        mdot_in = float(self.mass_flow(t + 0.5 * dt))
+        rho = self.m / self.V
+        mdot_out = rho * self.porosity * self.area * max(self.p - self.p_ambient, 0.0)
+        if self.mode == "adiabatic":
+            # d(m cv T) = mdot_in cp T_in dt - mdot_out cp T dt - p dV
+            U = self.m * self.cv * self.T
+            U += dt * (mdot_in * self.cp * self.T_inflow - mdot_out * self.cp * self.T) - self.p * self._dV
+            self.m = max(self.m + dt * (mdot_in - mdot_out), 1e-300)
+            self.T = max(U / (self.m * self.cv), 1e-6)
+        else:
+            self.m = max(self.m + dt * (mdot_in - mdot_out), 1e-300)
+        self._dV = 0.0
+        self.mdot_out = mdot_out
+        self.p = self.m * self.R_gas * self.T / self.V
+
+    def sample(self) -> dict:
+        return {f"{self.name}_p": self.p, f"{self.name}_V": self.V, f"{self.name}_m": self.m,
+                f"{self.name}_T": self.T}

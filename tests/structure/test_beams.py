@@ -1,0 +1,102 @@
+"""Cantilever beam: static tip deflection, damped explicit settling, natural frequencies
+(eigenvalues of K and lumped M, FFT of free vibration) and their convergence order
+(validation.md section 4)."""
+import numpy as np
+import pytest
+
+from structure.analysis import cantilever_omega, cantilever_tip_deflection, spectral_peak
+from structure import assembly
+
+from structure_helpers import B, H, L, STEEL, cantilever
+
+P = 10.0  # tip load [N]: tip deflection L/1000 keeps the corotational run linear
+
+
+def test_hermite_blocks_are_textbook():
+    """scikit-fem Hermite + P1 blocks equal the textbook beam matrix (Przemieniecki 1968)."""
+    Le, EA, EI = 0.3, 2.0, 5.0
+    K, M = assembly.beam2d_local(np.array([Le]), EA, EI, 1.0)
+    k = EI / Le ** 3
+    ref = np.array([[12, 6 * Le, -12, 6 * Le], [6 * Le, 4 * Le ** 2, -6 * Le, 2 * Le ** 2],
+                    [-12, -6 * Le, 12, -6 * Le], [6 * Le, 2 * Le ** 2, -6 * Le, 4 * Le ** 2]]) * k
+    ib = [1, 2, 4, 5]
+    assert np.allclose(K[0][np.ix_(ib, ib)], ref, rtol=1e-12)
+    assert np.allclose(K[0][np.ix_([0, 3], [0, 3])], EA / Le * np.array([[1, -1], [-1, 1]]), rtol=1e-12)
+    assert np.isclose(M[0, 1] + M[0, 4], Le) and np.isclose(M[0, 2], Le ** 3 / 78.0)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_static_tip_deflection(dim):
+    s, sec = cantilever(8, dim)
+    f = np.zeros(s.n_nodes * s.ndn)
+    f[s.ndn * 8 + 1] = P
+    u = s.static_solve(f)
+    ref = cantilever_tip_deflection(P, L, STEEL.E, sec.Iz if dim == 3 else sec.I)
+    err = abs(u[s.ndn * 8 + 1] / ref - 1)
+    print(f"static tip deflection error ({dim}D): {err:.2e}")
+    assert err < 5e-3
+
+
+def test_damped_explicit_run_settles_to_static():
+    n = 8
+    s0, sec = cantilever(n)
+    w1 = cantilever_omega(1, L, STEEL.E, sec.I, STEEL.rho, sec.A)
+    s, _ = cantilever(n, load=[0.0, P], damping=2.0 * w1)  # critical for mode 1
+    t_end = 12.0 / w1
+    while s.t < t_end:
+        s.advance()
+    ref = cantilever_tip_deflection(P, L, STEEL.E, sec.I)
+    err = abs(s.x[n, 1] / ref - 1)
+    print(f"explicit settled tip deflection error: {err:.2e} after {s.steps} steps")
+    assert err < 1e-2
+    assert abs(s.x[n, 0] - L) < 1e-3 * ref  # no spurious axial motion
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_frequencies_from_eigenvalues(dim):
+    s, sec = cantilever(16, dim)
+    w, _ = s.modes(4)
+    I = sec.Iz if dim == 3 else sec.I
+    ref = [cantilever_omega(k, L, STEEL.E, I, STEEL.rho, sec.A) for k in (1, 2)]
+    if dim == 3:  # square section: each bending mode twice (y and z)
+        w = w[::2]
+    e1, e2 = abs(w[0] / ref[0] - 1), abs(w[1] / ref[1] - 1)
+    print(f"eig freq errors ({dim}D, 16 el): {e1:.2e} {e2:.2e}")
+    assert e1 < 1e-2 and e2 < 1e-2
+
+
+def test_frequencies_from_fft_of_free_vibration():
+    """Release with the velocity of modes 1 + 2; FFT of the tip motion."""
+    n = 16
+    s, sec = cantilever(n)
+    w, phi = s.modes(2)
+    s.v[:] = phi[:, 0] / abs(phi[3 * n + 1, 0]) * 1e-2 * w[0] + phi[:, 1] / abs(phi[3 * n + 1, 1]) * 1e-2 * w[0]
+    ref = [cantilever_omega(k, L, STEEL.E, sec.I, STEEL.rho, sec.A) / (2 * np.pi) for k in (1, 2)]
+    dt = s.stable_dt()
+    nsteps = int(12.0 / ref[0] / dt)  # 12 periods of mode 1
+    every = 10
+    y = np.empty(nsteps // every)
+    for i in range(y.size * every):
+        s.advance(dt)
+        if i % every == 0:
+            y[i // every] = s.x[n, 1]
+    f1 = spectral_peak(y, every * dt, 0.5 * ref[0], 1.5 * ref[0])
+    f2 = spectral_peak(y, every * dt, 0.7 * ref[1], 1.3 * ref[1])
+    e1, e2 = abs(f1 / ref[0] - 1), abs(f2 / ref[1] - 1)
+    print(f"FFT freq errors (16 el): {e1:.2e} {e2:.2e}")
+    assert e1 < 1e-2 and e2 < 1e-2
+    # the explicit run reproduces the discrete eigenfrequencies (time-step error ~ (w dt)^2)
+    assert abs(2 * np.pi * f1 / w[0] - 1) < 2e-3 and abs(2 * np.pi * f2 / w[1] - 1) < 2e-3
+
+
+def test_frequency_convergence_order():
+    """Hermite beams with HRZ lumped mass: frequency error O(h^2)."""
+    ns = (4, 8, 16)
+    errs = []
+    for n in ns:
+        s, sec = cantilever(n)
+        w, _ = s.modes(2)
+        errs.append(abs(w[1] / cantilever_omega(2, L, STEEL.E, sec.I, STEEL.rho, sec.A) - 1))
+    order = -np.polyfit(np.log(ns), np.log(errs), 1)[0]
+    print(f"mode-2 frequency errors {errs}, order {order:.3f}")
+    assert 1.8 < order < 2.2

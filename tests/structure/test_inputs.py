@@ -1,0 +1,77 @@
+"""Bad input gives a clear error naming the field, the value and the allowed range."""
+import numpy as np
+import pytest
+
+from structure import (BeamSection, Material, MembraneSection, ShellSection, Structure,
+                       StructureInputError, StructureMesh)
+from structure.rigid import RigidBody
+
+
+@pytest.mark.parametrize("kw, field", [(dict(E=-1.0, nu=0.3, rho=1.0), "E"),
+                                        (dict(E=1.0, nu=0.5, rho=1.0), "nu"),
+                                        (dict(E=1.0, nu=0.3, rho=0.0), "rho")])
+def test_material_ranges(kw, field):
+    with pytest.raises(StructureInputError, match=rf"'{field}' = .* allowed range"):
+        Material(**kw)
+
+
+def test_section_and_mesh_errors():
+    m = Material(1e9, 0.3, 1000.0)
+    with pytest.raises(StructureInputError, match=r"'t' = 0.0 is outside the allowed range \(0.0, inf\]"):
+        ShellSection(m, 0.0)
+    with pytest.raises(StructureInputError, match="'A'"):
+        BeamSection(m, A=-1.0, I=1.0)
+    with pytest.raises(StructureInputError, match="'n' = 0"):
+        StructureMesh.line(0, 1.0)
+    with pytest.raises(StructureInputError, match="points"):
+        StructureMesh(np.zeros((3, 4)))
+    with pytest.raises(StructureInputError, match="node 7; allowed: 0..2"):
+        StructureMesh(np.zeros((3, 2)), node_sets={"a": [7]})
+
+
+def test_structure_errors():
+    m = Material(1e9, 0.3, 1000.0)
+    s = Structure(StructureMesh.line(3, 1.0))
+    with pytest.raises(StructureInputError, match="'I'"):
+        s.add_beams(BeamSection(m, A=1e-4))  # 2D beam without I
+    s.add_beams(BeamSection.rectangle(m, 0.01, 0.01))
+    with pytest.raises(StructureInputError, match="DOF 'uz' unknown; allowed: ux, uy, rz"):
+        s.fix("start", ["uz"])
+    with pytest.raises(StructureInputError, match="no node or face set 'nope'"):
+        s.fix("nope")
+    with pytest.raises(StructureInputError, match="'kind'"):
+        s.add_damping("viscous", 1.0)
+    with pytest.raises(StructureInputError, match="'t_end'"):
+        s.add_damping("mass", 1.0, t_start=2.0, t_end=1.0)
+    with pytest.raises(StructureInputError, match="shells need a 3D mesh"):
+        s.add_shells(ShellSection(m, 0.01))
+    s.fix("start")
+    s.finalize()
+    with pytest.raises(StructureInputError, match=r"'dt' = .*allowed: \(0, "):
+        s.advance(10.0 * s.stable_dt())
+    with pytest.raises(StructureInputError, match=r"'f' has shape \(2, 2\); allowed: \(4, 2\)"):
+        s.set_external_forces(np.zeros((2, 2)))
+    with pytest.raises(StructureInputError, match="no face set 'wet'"):
+        s.interface_faces("wet")
+
+
+def test_massless_dof_is_reported():
+    s = Structure(StructureMesh(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]), {"line": np.array([[0, 1]])}))
+    s.add_beams(BeamSection.rectangle(Material(1e9, 0.3, 1000.0), 0.01, 0.01))
+    with pytest.raises(StructureInputError, match="node 2 DOF ux has no mass"):
+        s.finalize()
+
+
+def test_rigid_body_and_airbag_errors():
+    with pytest.raises(StructureInputError, match="principal moments"):
+        RigidBody(3, 1.0, [1.0, -1.0, 1.0], [0, 0, 0])
+    with pytest.raises(StructureInputError, match="'mass'"):
+        RigidBody(3, 0.0, [1.0, 1.0, 1.0], [0, 0, 0])
+    s = Structure(StructureMesh.sphere(1.0, 0))
+    s.add_membranes(MembraneSection(Material(1e9, 0.3, 1000.0), 1e-3))
+    with pytest.raises(StructureInputError, match="'mode' = 'hot'"):
+        s.add_airbag("surface", mode="hot")
+    inward = s.mesh.face_sets["surface"][:, ::-1]
+    s.add_airbag(inward, name="inside_out")
+    with pytest.raises(StructureInputError, match="volume .* <= 0"):
+        s.finalize()

@@ -1,0 +1,89 @@
+"""Rigid bodies: torque-free asymmetric top, beams attached to rigid-body reference nodes."""
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from structure import BeamSection, Material, RigidBody, Structure, StructureMesh
+
+I_B = np.array([1.0, 2.0, 3.0])
+W0 = np.array([0.4, 0.2, 2.0])
+
+
+def test_torque_free_asymmetric_top_100_revolutions():
+    b = RigidBody(3, 5.0, I_B, [0.0, 0.0, 0.0], omega=W0)
+    E0, L0 = b.kinetic_energy(), b.angular_momentum().copy()
+    T = 2 * np.pi / np.linalg.norm(W0)
+    dt = T / 50
+    n = 100 * 50
+    for _ in range(n):
+        b.step(dt)
+    eE = abs(b.kinetic_energy() / E0 - 1)
+    eL = np.linalg.norm(b.angular_momentum() - L0) / np.linalg.norm(L0)
+    print(f"top after 100 revolutions: energy error {eE:.1e}, angular momentum error {eL:.1e}")
+    assert eE < 1e-6 and eL < 1e-6
+    assert abs(np.linalg.norm(b.q) - 1) < 1e-12
+    # and the motion itself: Euler's equations integrated to 1e-12
+    I1, I2, I3 = I_B
+    rhs = lambda t, w: [(I2 - I3) / I1 * w[1] * w[2], (I3 - I1) / I2 * w[2] * w[0], (I1 - I2) / I3 * w[0] * w[1]]
+    ref = solve_ivp(rhs, [0, n * dt], W0, rtol=1e-12, atol=1e-12).y[:, -1]
+    assert np.linalg.norm(b.omega_body - ref) / np.linalg.norm(W0) < 1e-4
+
+
+def test_rigid_body_inertia_tensor_not_diagonal():
+    """A full inertia tensor: principal axes found, angular momentum I w conserved."""
+    Q = np.linalg.qr(np.random.default_rng(3).standard_normal((3, 3)))[0]
+    I = Q @ np.diag(I_B) @ Q.T
+    b = RigidBody(3, 1.0, I, [0.0, 0.0, 0.0], omega=[0.3, -1.0, 0.5])
+    L0 = I @ np.array([0.3, -1.0, 0.5])
+    assert np.allclose(b.angular_momentum(), L0, rtol=1e-12)
+    E0 = b.kinetic_energy()
+    for _ in range(2000):
+        b.step(0.01)
+    assert abs(b.kinetic_energy() / E0 - 1) < 1e-7
+
+
+def test_two_bodies_joined_by_a_beam_conserve_momentum():
+    """Frigate pattern: rigid segments whose reference nodes (CG) carry an elastic backbone.
+    Only internal forces act: linear and angular momentum stay constant."""
+    mat = Material(E=2e9, nu=0.3, rho=1000.0)
+    pts = np.array([[0, 0, 0], [1.0, 0, 0], [0, 0.3, 0], [1.0, 0.3, 0], [0, -0.3, 0.2], [1.0, -0.3, 0.2]])
+    mesh = StructureMesh(pts, {"line": np.array([[0, 1]])})
+    s = Structure(mesh)
+    s.add_beams(BeamSection.rectangle(mat, 0.05, 0.05), orientation=[0, 1, 0])
+    s.add_rigid_body([2, 4], mass=50.0, inertia=[2.0, 3.0, 4.0], ref_node=0,
+                     velocity=[0.0, 0.5, 0.1], omega=[0.0, 0.0, 1.0], name="bow")
+    s.add_rigid_body([3, 5], mass=80.0, inertia=[3.0, 3.5, 5.0], ref_node=1,
+                     velocity=[0.0, -0.2, 0.0], omega=[0.5, 0.0, 0.0], name="stern")
+    s.finalize()
+    b1, b2 = s.rigid_bodies
+
+    def momenta():
+        P = b1.mass * b1.v + b2.mass * b2.v
+        H = sum(np.cross(b.x, b.mass * b.v) + b.angular_momentum() for b in (b1, b2))
+        return P, H
+
+    P0, H0 = momenta()
+    for _ in range(3000):
+        s.advance()
+    P1, H1 = momenta()
+    assert np.linalg.norm(P1 - P0) < 1e-10 * np.linalg.norm(P0)
+    assert np.linalg.norm(H1 - H0) < 1e-3 * np.linalg.norm(H0)  # O(dt) half-step offsets
+    # the carried nodes follow the bodies exactly
+    Q = b1.rotation()
+    assert np.allclose(s.x[b1.nodes], b1.x + b1.r0 @ Q.T, atol=1e-12)
+    assert s.energy.last[-1] < 1e-2
+
+
+def test_2d_rigid_body_falls_under_gravity():
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 1.0]])
+    s = Structure(StructureMesh(pts, {}))
+    s.add_point_mass([0, 1, 2], 2.0, rotary=0.1)
+    s.add_rigid_body([0, 1, 2], name="box")
+    s.set_gravity([0.0, -9.81])
+    s.finalize()
+    b = s.rigid_bodies[0]
+    assert np.isclose(b.mass, 6.0)
+    dt = 1e-3
+    for _ in range(1000):
+        s.advance(dt)
+    assert np.isclose(b.x[1] - 1.0 / 3.0, -0.5 * 9.81 * s.t ** 2, rtol=1e-9)
+    assert abs(s.energy.last[-1]) < 1e-6
