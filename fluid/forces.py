@@ -29,12 +29,18 @@ from .kernels import dw_dq, w
 from .particles import Kind
 
 FLUID = int(Kind.FLUID)
+#: fast-math flags without 'nnan'/'ninf', so that a NaN still reaches the stability guard
+FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=FAST)
 def continuity(x, v, rho, m, kind, n_local, nbr_start, nbr, kernel_id, h, s,
-               eps_xsph, delta, c0, rho0, g, drho, dx_xsph):
-    """D rho/Dt (eq. 1, plus delta-SPH) of rows [0, n_local), and the XSPH correction (eq. 4)."""
+               eps_xsph, delta, c0, rho0, g, drho, dx_xsph, pair_F):
+    """D rho/Dt (eq. 1, plus delta-SPH) of rows [0, n_local), and the XSPH correction (eq. 4).
+
+    Stores F_ij (grad_i W_ij = F_ij x_ij; 0 outside the support) per list entry in pair_F for
+    the momentum stage at the same positions.
+    """
     inv_h = 1.0 / h
     eta2 = 0.01 * h * h
     use_xsph = eps_xsph > 0.0
@@ -60,10 +66,12 @@ def continuity(x, v, rho, m, kind, n_local, nbr_start, nbr, kernel_id, h, s,
             d2 = xi2 - x[j, 2]
             r2 = d0 * d0 + d1 * d1 + d2 * d2
             if r2 * inv_h * inv_h >= 4.0:
+                pair_F[k] = 0.0
                 continue
             r = math.sqrt(r2)
             q = r * inv_h
             F = dw_dq(kernel_id, q, s) * inv_h / (r + 1e-300)  # grad_i W_ij = F x_ij
+            pair_F[k] = F
             u0 = vi0 - v[j, 0]
             u1 = vi1 - v[j, 1]
             u2 = vi2 - v[j, 2]
@@ -86,15 +94,18 @@ def continuity(x, v, rho, m, kind, n_local, nbr_start, nbr, kernel_id, h, s,
             dx_xsph[i, 2] = eps_xsph * xs2
 
 
-@njit(cache=True, parallel=True)
-def momentum(x, v, rho, p, c, m, kind, n_local, nbr_start, nbr, kernel_id, h, s,
-             alpha, beta, varphi2, g, a, limits):
+@njit(cache=True, parallel=True, fastmath=FAST)
+def momentum(x, v, rho, p, c, m, kind, n_local, n_rows, nbr_start, nbr, pair_F, h,
+             alpha, beta, varphi2, g, a, limits, pr):
     """Dv/Dt (eq. 2 with eq. 3 and gravity) of the fluid rows in [0, n_local).
 
-    ``limits[i, :]`` receives (c_i + |v_i|, |a_i|, max_j |phi_ij|) for the time step.
+    Uses the F_ij that the continuity stage stored at the same positions; ``pr`` is scratch
+    for p/rho^2 of all n_rows rows. ``limits[i, :]`` receives (c_i + |v_i|, |a_i|,
+    max_j |phi_ij|) for the time step.
     """
-    inv_h = 1.0 / h
     use_av = alpha > 0.0 or beta > 0.0
+    for i in prange(n_rows):
+        pr[i] = p[i] / (rho[i] * rho[i])
     for i in prange(n_local):
         vi0 = v[i, 0]
         vi1 = v[i, 1]
@@ -111,29 +122,26 @@ def momentum(x, v, rho, p, c, m, kind, n_local, nbr_start, nbr, kernel_id, h, s,
         xi1 = x[i, 1]
         xi2 = x[i, 2]
         rhoi = rho[i]
-        pri = p[i] / (rhoi * rhoi)
+        pri = pr[i]
         ci = c[i]
         ax = 0.0
         ay = 0.0
         az = 0.0
         phimax = 0.0
         for k in range(nbr_start[i], nbr_start[i + 1]):
+            F = pair_F[k]
+            if F == 0.0:
+                continue
             j = nbr[k]
             d0 = xi0 - x[j, 0]
             d1 = xi1 - x[j, 1]
             d2 = xi2 - x[j, 2]
-            r2 = d0 * d0 + d1 * d1 + d2 * d2
-            if r2 * inv_h * inv_h >= 4.0:
-                continue
-            r = math.sqrt(r2)
-            F = dw_dq(kernel_id, r * inv_h, s) * inv_h / (r + 1e-300)
-            rhoj = rho[j]
-            coef = pri + p[j] / (rhoj * rhoj)
+            coef = pri + pr[j]
             if use_av:
                 vdotx = (vi0 - v[j, 0]) * d0 + (vi1 - v[j, 1]) * d1 + (vi2 - v[j, 2]) * d2
                 if vdotx < 0.0:
-                    phi = h * vdotx / (r2 + varphi2)
-                    coef += (-alpha * 0.5 * (ci + c[j]) * phi + beta * phi * phi) / (0.5 * (rhoi + rhoj))
+                    phi = h * vdotx / (d0 * d0 + d1 * d1 + d2 * d2 + varphi2)
+                    coef += (-alpha * 0.5 * (ci + c[j]) * phi + beta * phi * phi) / (0.5 * (rhoi + rho[j]))
                     if -phi > phimax:
                         phimax = -phi
             coef *= m[j] * F

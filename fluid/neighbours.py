@@ -177,7 +177,7 @@ class NeighbourSearch:
     def _grid(self, x, n):
         lo = x[:n].min(axis=0) - 1e-9
         hi = x[:n].max(axis=0) + 1e-9
-        cell = self.rc
+        cell = 0.5 * self.rc  # half-width cells: 5^d cells of candidates instead of 3^d wider ones
         ncell = np.maximum(((hi - lo) / cell).astype(np.int64), 1)
         # bound the number of cells for very sparse scenes (a falling body far from the water)
         while np.prod(ncell) > max(8 * n, 1000):
@@ -214,7 +214,7 @@ class NeighbourSearch:
         rc2 = self.rc * self.rc
         counts = _count(P.x, P.x, n, lo, inv_cell, ncell, start, order, rc2, reach, True)
         np.cumsum(counts, out=counts)
-        nbr = np.empty(counts[-1], dtype=np.int64)
+        nbr = np.empty(counts[-1], dtype=np.int32)
         _fill(P.x, P.x, n, lo, inv_cell, ncell, start, order, rc2, reach, True, counts, nbr)
         self.nbr_start, self.nbr = counts, nbr
         self.grid = (lo, inv_cell, ncell, cell, start, order)

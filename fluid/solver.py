@@ -117,6 +117,7 @@ class FluidSolver:
             self.lo = np.full(3, -np.inf)
             self.hi = np.full(3, np.inf)
         self._last_good = None
+        self._pair_F = np.zeros(0)
         self._rebuild()
         self.walls.move(self.P, self.t)
         self._continuity()  # the XSPH correction of the first drift
@@ -135,6 +136,8 @@ class FluidSolver:
         self.search.build(self.P)
         self.walls.reindex(self.P)
         self._alloc_scratch()
+        if self._pair_F.shape[0] < self.search.nbr.shape[0]:
+            self._pair_F = np.zeros(int(1.2 * self.search.nbr.shape[0]) + 16)
 
     def _continuity(self) -> None:
         """Stage 3's rates: D rho/Dt (and XSPH) at the current positions and velocities."""
@@ -143,7 +146,7 @@ class FluidSolver:
             S.refresh(P, positions=True, arrays=("v", "rho"))
         forces.continuity(P.x, P.v, P.rho, P.m, P.kind, P.n_local, S.nbr_start, S.nbr,
                           self.kernel_id, self.h, self.s, cfg.xsph, cfg.delta, cfg.c0, cfg.rho0,
-                          self.g, P.drho, self._dx_xsph)
+                          self.g, P.drho, self._dx_xsph, self._pair_F)
 
     def _momentum(self) -> None:
         """Stage 4: EOS on every row, then Dv/Dt of the fluid rows."""
@@ -151,9 +154,9 @@ class FluidSolver:
         if P.n_ghost:
             S.refresh(P, positions=False, arrays=("rho",))
         eos.pressure(P.rho, P.p, P.c, P.n, self.eos_id, cfg.rho0, cfg.c0, cfg.gamma, cfg.p0, cfg.p_min)
-        forces.momentum(P.x, P.v, P.rho, P.p, P.c, P.m, P.kind, P.n_local, S.nbr_start, S.nbr,
-                        self.kernel_id, self.h, self.s, cfg.alpha, cfg.beta,
-                        (cfg.varphi * self.h) ** 2, self.g, P.a, self._limits)
+        forces.momentum(P.x, P.v, P.rho, P.p, P.c, P.m, P.kind, P.n_local, P.n, S.nbr_start, S.nbr,
+                        self._pair_F, self.h, cfg.alpha, cfg.beta, (cfg.varphi * self.h) ** 2,
+                        self.g, P.a, self._limits, self._tmp)
 
     def add_force_hook(self, hook) -> None:
         """Register hook(solver); it runs now (for the first step's accelerations) and after

@@ -172,7 +172,6 @@ class StokesWave:
         self.tanh_kh = 1.0 if self.deep else math.tanh(self.kh)
         # q = e^{-2kh} (0 in deep water): every hyperbolic ratio below is written with it
         self._q = 0.0 if self.deep else math.exp(-2.0 * self.kh)
-        self._hk = 0.0 if self.deep else self.kh  # k h, finite; 0 placeholder when deep
         steep = self.H / self.L
         limit = MICHE * self.tanh_kh
         if steep > limit:

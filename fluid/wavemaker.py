@@ -18,6 +18,15 @@ Ramp (amplitude factor r(t), half-cosine, r = r' = 0 at t = 0, r = 1, r' = 0 at 
 The first-order motion scales with r, the second-order terms and the drift with r^2
 (:func:`fluid.stokes.lagrangian_fill`); the boundary velocity is the exact time derivative of
 the boundary position.
+
+Free wave left by the ramp (why a short ramp beats): with the floor prescribed, the fluid layer
+of depth d has its own free waves, sigma_d^2 = g k tanh(k d), detuned from the forced wave by
+Delta = sigma - sigma_d (0.313 sigma at k d = 0.513, both paper scenes). Starting from rest, a
+ramp leaves a free wave whose amplitude relative to the forced one is, to leading order in r',
+|int r'(t) e^{i Delta t} dt| = pi^2 |cos(Delta T_r/2)| / |pi^2 - (Delta T_r)^2| for the
+half-cosine ramp: 0.68 for T_r = 2 T at k d = 0.513 (an oscillator model gives 0.83), so the
+height beats with period 2 pi/Delta. The first zero, Delta T_r = 3 pi, is the "quiet" ramp
+(:func:`quiet_ramp_time`; 4.8 T for the paper scenes, residual 1e-3 in the oscillator model).
 """
 from __future__ import annotations
 
@@ -27,7 +36,7 @@ import numpy as np
 
 from .stokes import StokesError, StokesWave, lagrangian_fill
 
-__all__ = ["ramp", "WaveMaker", "developed_start"]
+__all__ = ["ramp", "quiet_ramp_time", "WaveMaker", "developed_start"]
 
 
 def ramp(t: float, t_ramp: float) -> tuple[float, float, float]:
@@ -44,6 +53,17 @@ def ramp(t: float, t_ramp: float) -> tuple[float, float, float]:
     rdot = 0.5 * math.pi / t_ramp * math.sin(ps)
     R2 = 0.25 * t_ramp * (1.5 * s - (2.0 / math.pi) * math.sin(ps) + math.sin(2.0 * ps) / (4.0 * math.pi))
     return r, rdot, R2
+
+
+def quiet_ramp_time(wave: StokesWave, tank_depth: float) -> float:
+    """T_r = 3 pi / (sigma - sigma_d), sigma_d = sqrt(g k tanh(k d)) [s]: the shortest half-cosine
+    ramp whose leading-order free wave vanishes (module docstring). d: tank depth [m]."""
+    d = float(tank_depth)
+    sigma_d = math.sqrt(wave.g * wave.k * math.tanh(wave.k * d))
+    delta = wave.sigma - sigma_d
+    if delta <= 0.0:  # the tank is as deep as the theory's water: no detuned free mode
+        return 2.0 * wave.T
+    return 3.0 * math.pi / delta
 
 
 class WaveMaker:

@@ -17,8 +17,8 @@ Both H/L = 0.054, deep-water theory (the paper's), T = sqrt(2 pi L/g) = 13.72 s 
 Chosen here: c0 = 40 m/s at 1/4 scale and 80 m/s at full scale (Froude scaling; about 20 x the
 fastest orbital speed, hydrostatic compression g d/c0^2 = 3.7 %), alpha = 0.02, delta-SPH 0.1.
 
-Metrics (summary.json), over t in [(ramp_periods + 1) T, t_end] (periods 3 to 10 by default),
-or [0, t_end] with the developed start:
+Metrics (summary.json), over t in [T_ramp + T, t_end] (periods 3 to 10 by default), or
+[0, t_end] with the developed start:
 * ``height_error_rel`` = max over gauges of |<crest - trough> - H|/H (zero-up-crossing waves);
   per gauge ``height_err_g{i}``; ``period_error_rel`` likewise (|<T_wave> - T|/T), ``period_err_g{i}``;
 * ``crest_error_rel``, ``trough_error_rel``: |<crest> - crest_2|/crest_2 and likewise for the
@@ -51,13 +51,14 @@ from fluid.hydrostatic import initialise
 from fluid.kernels import KERNELS
 from fluid.solver import FluidSolver
 from fluid.stokes import StokesError, StokesWave
-from fluid.wavemaker import WaveMaker, developed_start
+from fluid.wavemaker import WaveMaker, developed_start, quiet_ramp_time
 
 from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
 from ..scene import ConfigError, Param, Scene
 
 G = 9.81
 N_GAUGES = 3
+GAUGE_BASE = -0.5  # level gauges start at y = GAUGE_BASE * depth and look up
 TRACER_DEPTHS = (0.0, 0.25, 0.5)  # label depth below SWL as a fraction of d (0: the top row)
 
 
@@ -87,6 +88,8 @@ class StokesScene(Scene):
                   "depth (only with deep = false)", lo=0.0),
             Param("ramp_periods", 2.0, "ramp time of the floor motion [wave periods]; ignored "
                   "with developed", lo=0.0, hi=10.0),
+            Param("quiet_ramp", False, "ramp over 3 pi/(sigma - sigma_d) instead (about 4.8 T "
+                  "here): leaves no free wave of the layer (fluid/wavemaker.py)"),
             Param("developed", self.developed_default, "start every particle on the developed "
                   "wave (position, velocity, density); no ramp"),
             Param("t_end", round(10.0 * T, 6), "simulated end time [s] (10 wave periods)", lo=0.0),
@@ -110,24 +113,28 @@ class StokesScene(Scene):
 
     def check(self, cfg):
         dx = cfg["dx"]
+        if cfg["H"] / dx < 2.0:
+            raise ConfigError(f"parameter 'dx': value {dx!r} is too coarse for H = {cfg['H']!r} m; "
+                              f"allowed: dx <= H/2 = {cfg['H'] / 2!r}")
         for name in ("L", "depth"):
             n = cfg[name] / dx
             if abs(n - round(n)) > 1e-6:
                 raise ConfigError(f"parameter 'dx': value {dx!r} does not divide {name} = "
                                   f"{cfg[name]!r} m into whole cells ({n:.6g}); allowed: "
                                   f"{name}/dx a whole number")
-        if cfg["H"] / dx < 2.0:
-            raise ConfigError(f"parameter 'dx': value {dx!r} is too coarse for H = {cfg['H']!r} m; "
-                              f"allowed: dx <= H/2 = {cfg['H'] / 2!r}")
         if cfg["L"] / dx < 16:
             raise ConfigError(f"parameter 'dx': value {dx!r}; allowed: dx <= L/16 = {cfg['L'] / 16!r}")
         self.wave(cfg)
 
     def t_ramp(self, cfg, wave) -> float:
-        return 0.0 if cfg["developed"] else cfg["ramp_periods"] * wave.T
+        if cfg["developed"]:
+            return 0.0
+        if cfg["quiet_ramp"]:
+            return quiet_ramp_time(wave, cfg["depth"])
+        return cfg["ramp_periods"] * wave.T
 
     def window(self, cfg, wave) -> tuple[float, float]:
-        t0 = 0.0 if cfg["developed"] else (cfg["ramp_periods"] + 1.0) * wave.T
+        t0 = 0.0 if cfg["developed"] else self.t_ramp(cfg, wave) + wave.T
         return t0, cfg["t_end"]
 
     # -- build ------------------------------------------------------------------------------
@@ -153,8 +160,8 @@ class StokesScene(Scene):
         yg = -0.5 * d
         gauges = Gauges(
             pressure=[PressureGauge("p_deep", (0.5 * L, yg, 0.0), radius=2.0 * fc.h)],
-            level=[LevelGauge(f"eta_g{i}", (i * L / N_GAUGES, -0.5 * d, 0.0), (0, 1, 0),
-                              0.5 * d + 2.0 * cfg["H"]) for i in range(N_GAUGES)],
+            level=[LevelGauge(f"eta_g{i}", (i * L / N_GAUGES, GAUGE_BASE * d, 0.0), (0, 1, 0),
+                              -GAUGE_BASE * d + 2.0 * cfg["H"]) for i in range(N_GAUGES)],
             kernel_id=KERNELS[fc.kernel], h=fc.h, dim=2)
         fc.domain = ((-L, -d - 2.0 * cfg["H"] - (cfg["layers"] + 2) * dx, -1.0),
                      (2.0 * L, 3.0 * cfg["H"], 1.0))
@@ -182,7 +189,7 @@ class StokesScene(Scene):
         out: dict[str, float] = {}
         heights, crests, troughs, periods, h_times = [], [], [], [], []
         for i in range(N_GAUGES):
-            eta = np.asarray(gz[f"eta_g{i}"])
+            eta = gauge_eta(gz, i, d)
             waves = zero_upcrossing_waves(t[inw], eta[inw])
             if len(waves["H"]) == 0:
                 out[f"height_err_g{i}"] = out[f"period_err_g{i}"] = float("nan")
@@ -210,11 +217,11 @@ class StokesScene(Scene):
         else:
             out["crest_error_rel"] = out["trough_error_rel"] = out["height_decay_rel"] = nan
         # mass: mean level over all gauges in the first and the last period of the run
-        lev = np.mean([np.asarray(gz[f"eta_g{i}"]) for i in range(N_GAUGES)], axis=0)
+        lev = np.mean([gauge_eta(gz, i, d) for i in range(N_GAUGES)], axis=0)
         first = t <= t[0] + T
         last = t >= t[-1] - T
         out["mass_error_rel"] = abs(np.nanmean(lev[last]) - np.nanmean(lev[first])) / d \
-            if t[-1] - t[0] >= 2 * T else nan
+            if len(t) and t[-1] - t[0] >= 2 * T else nan
         # deep pressure gauge
         fc = model.solver.cfg
         yg = -0.5 * d
@@ -227,7 +234,7 @@ class StokesScene(Scene):
         if len(tw):
             p_th = p_h[0] + wave.dynamic_pressure(0.5 * L, yg, tw) * maker_amp(maker, tw)
             dp = np.asarray(gz["p_deep"])[inw] - p_th
-            out["p_deep_error_rel"] = float(np.sqrt(np.mean(dp ** 2))) / (fc.rho0 * fc.g * wave.a
+            out["p_deep_error_rel"] = _rms(dp) / (fc.rho0 * fc.g * wave.a
                                                                            * math.exp(wave.k * yg))
         else:
             out["p_deep_error_rel"] = nan
@@ -243,9 +250,9 @@ class StokesScene(Scene):
                 w = np.asarray(tr[f"tr{j}_w"])
                 XL = np.array([maker.lagrangian(label[None, :], ti)[1][0, 1] for ti in tt[inw_t]])
                 scale = wave.a * wave.sigma
-                w_rms.append(float(np.sqrt(np.mean((w[inw_t] - XL) ** 2))) / scale)
+                w_rms.append(_rms(w[inw_t] - XL) / scale)
                 ue = wave.w(x[inw_t], y[inw_t], tt[inw_t])
-                w_eu.append(float(np.sqrt(np.mean((w[inw_t] - ue) ** 2))) / scale)
+                w_eu.append(_rms(w[inw_t] - ue) / scale)
                 Us = float(wave.stokes_drift(label[1]))
                 TL = 2.0 * math.pi / (wave.sigma - wave.k * Us)
                 U = mean_drift_speed(tt[inw_t], x[inw_t], TL)
@@ -256,6 +263,17 @@ class StokesScene(Scene):
         out["w_tracer_rms_euler_rel"] = max(w_eu) if w_eu else nan
         out["drift_error_rel"] = max(drift) if drift else nan
         return out
+
+
+def _rms(x) -> float:
+    x = np.asarray(x, dtype=float)
+    return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
+
+
+def gauge_eta(gz, i: int, depth: float) -> np.ndarray:
+    """Surface elevation above SWL at level gauge i (its reading is the distance from its
+    base at y = -depth/2, upward)."""
+    return np.asarray(gz[f"eta_g{i}"], dtype=float) + GAUGE_BASE * depth
 
 
 def maker_amp(maker: WaveMaker, t) -> np.ndarray:

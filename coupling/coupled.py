@@ -1,0 +1,273 @@
+"""The explicit staggered coupling of the SPH fluid and the FE structure.
+
+One coupling window [t^n, t^n+1] (structure first, conventional serial staggered):
+
+1. the structure reads the nodal contact forces F^n (computed by the fluid at t^n);
+2. every side proposes its limit and all agree dt = min(fluid CFL/force limit, contact
+   limit (coupling/contact.py), structure stable dt when not sub-cycling, dt_max);
+3. the structure advances over dt with F^n held fixed, in k = ceil(dt / dt_stable) sub-steps
+   of dt / k (sub-cycling), and sends the interface positions x^{n+1} and the secant
+   velocities (x^{n+1} - x^n) / dt, i.e. the interface moves linearly in time over the
+   window (the fluid samples that motion at t^{n+1}, where its forces are evaluated);
+4. the fluid steps to t^{n+1}; its force hook computes the contact forces at the particle
+   positions x_i^{n+1} against the faces at x^{n+1}, adds them to the particle
+   accelerations and the reactions to F^{n+1}, which go to the structure.
+
+With k = 1 the particles and the nodes are at the same time level when the forces are
+evaluated, and both kick their velocities with the same force impulse: the scheme is the
+leap-frog / central-difference scheme of one explicit code (as in the paper's FE code).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .contact import Contact, ContactConfig
+from .participant import Participant
+from .transport import InMemoryTransport
+
+
+def interface_masses(s, nodes: np.ndarray) -> np.ndarray:
+    """Translational mass [kg] of each interface node for the contact bound: the lumped
+    nodal mass; for a rigid body's node the effective mass 1 / (1/m + r^2 / I_min) at its
+    distance r from the CG; inf for fixed or prescribed nodes. (The structure has no
+    interface_masses() of its own; this reads its lumped arrays.)"""
+    ndn, dim = s.ndn, s.dim
+    m = s.m_nodal.reshape(-1, ndn)[:, 0].astype(float).copy()
+    free = s.free.reshape(-1, ndn)[:, :dim]
+    m[(free == 0).any(axis=1)] = np.inf
+    for rec in s.prescribed:
+        m[np.atleast_1d(rec[0])] = np.inf
+    for b in s.rigid_bodies:
+        I = float(np.min(np.atleast_1d(b.Ib)))
+        r2 = ((s.x[b.nodes] - b.x) ** 2).sum(axis=1)
+        m[b.nodes] = 1.0 / (1.0 / b.mass + r2 / I)
+    m[m <= 0] = np.inf
+    return m[nodes]
+
+
+class StructureSide:
+    """The structure participant's solver: sub-cycled central difference, interface I/O."""
+
+    def __init__(self, s, faces_global: np.ndarray, subcycle: bool = True):
+        self.s = s
+        self.nodes = np.unique(faces_global)
+        self.subcycle = subcycle
+        self.substeps = 0
+        self.mass = interface_masses(s, self.nodes)
+        self.v_secant = self._pad(s.velocities()[self.nodes])
+        self.wall = 0.0
+
+    def _pad(self, a):
+        out = np.zeros((a.shape[0], 3))
+        out[:, :a.shape[1]] = a
+        return out
+
+    def positions(self):
+        return self._pad(self.s.x[self.nodes])
+
+    def limit(self) -> float:
+        return math.inf if self.subcycle else self.s.stable_dt()
+
+    def solve(self, dt: float, F: np.ndarray):
+        t0 = time.perf_counter()
+        s = self.s
+        f = np.zeros((s.n_nodes, s.dim))
+        f[self.nodes] = F[:, :s.dim]
+        s.set_external_forces(f)
+        x0 = s.x[self.nodes].copy()
+        sdt = s.stable_dt()
+        k = 1 if not math.isfinite(sdt) else max(1, math.ceil(dt / sdt * (1.0 - 1e-12)))
+        h = dt / k
+        for _ in range(k):
+            s.advance(h)
+        self.substeps = k
+        self.v_secant = self._pad((s.x[self.nodes] - x0) / dt)
+        self.wall += time.perf_counter() - t0
+        return self.positions(), self.v_secant
+
+
+class FluidSide:
+    """The fluid participant's solver: the FluidSolver with the contact force hook."""
+
+    def __init__(self, solver, contact: Contact, transport, n_if: int, x0: np.ndarray, v0: np.ndarray):
+        self.solver = solver
+        self.contact = contact
+        self.tr = transport
+        self.xn = np.ascontiguousarray(x0, dtype=float).copy()
+        self.vn = np.ascontiguousarray(v0, dtype=float).copy()
+        self.f_nodes = np.zeros((n_if, 3))
+        self.a_c = np.zeros((solver.P.capacity, 3))
+        self.wall_contact = 0.0
+        if contact.cfg.tie_dist > 0:
+            contact.tie(solver.P, self.xn)
+        solver.add_force_hook(self.hook)
+
+    def rows(self, n: int):
+        k, r = self.tr.n_fluid, self.tr.fluid_rank
+        return (n * r) // k, (n * (r + 1)) // k
+
+    def hook(self, solver) -> None:
+        """Force hook (runs after every momentum stage): contact at the new positions."""
+        t0 = time.perf_counter()
+        P = solver.P
+        n = P.n_local
+        if self.a_c.shape[0] < P.capacity:
+            self.a_c = np.zeros((P.capacity, 3))
+        ac = self.a_c[:n]
+        ac[:] = 0.0
+        self.f_nodes[:] = 0.0
+        dt_cross = solver.dt if solver.steps > 0 or getattr(self, "_stepping", False) else 0.0
+        self.contact.compute(P, self.xn, self.vn, ac, self.f_nodes, self.rows(n), dt_cross)
+        self.tr.fluid_sum(ac)
+        P.a[:n] += ac
+        self.wall_contact += time.perf_counter() - t0
+
+    def limit(self) -> float:
+        S = self.solver
+        P = S.P
+        n = P.n_local
+        fl = P.kind[:n] == 0
+        m_max = float(P.m[:n][fl].max()) if fl.any() else 0.0
+        v = math.sqrt(S._max_v2()) + float(np.sqrt((self.vn ** 2).sum(axis=1)).max(initial=0.0))
+        return min(S.dt, self.contact.dt_limit(m_max, v))
+
+    def step(self, dt: float, xn, vn) -> None:
+        self.xn[:] = xn
+        self.vn[:] = vn
+        self.solver.dt = dt
+        self._stepping = True
+        self.solver.step()
+
+
+class Coupled:
+    """Fluid and structure coupled through a transport (one process: InMemoryTransport;
+    mpiexec: MpiTransport, each rank holding only its side).
+
+    fluid_solver: a FluidSolver (used on fluid ranks); structure: a finalized Structure
+    (used on the structure rank); face_sets: names of the structure's wetted face sets;
+    two_sided: bool per face set; contact: ContactConfig; subcycle: sub-cycle the structure
+    (else the structure's stable dt limits the agreed dt); dt_max: cap of the agreed dt [s].
+    """
+
+    def __init__(self, fluid_solver, structure, face_sets, transport=None, contact: ContactConfig | None = None,
+                 two_sided=False, subcycle: bool = True, dt_max: float = math.inf):
+        self.tr = transport or InMemoryTransport()
+        tr = self.tr
+        names = [face_sets] if isinstance(face_sets, str) else list(face_sets)
+        ts = two_sided if isinstance(two_sided, (list, tuple)) else [two_sided] * len(names)
+        fg = [structure.interface_faces(nm) for nm in names]
+        faces_global = np.concatenate(fg)
+        flags = np.concatenate([np.full(len(f), bool(t)) for f, t in zip(fg, ts)])
+        self.nodes = np.unique(faces_global)
+        self.faces = np.searchsorted(self.nodes, faces_global)
+        self.n_if = len(self.nodes)
+        self.dim = structure.dim
+        self.dt_max = float(dt_max)
+        self.structure = structure
+        self.fluid_solver = fluid_solver
+        self.t = 0.0
+        self.steps = 0
+        self.wall = {"structure": 0.0, "fluid": 0.0, "contact": 0.0, "exchange": 0.0}
+        self.ps = self.pf = None
+        self.S = self.F = None
+        x0 = np.zeros((self.n_if, 3))
+        x0[:, :self.dim] = structure.x[self.nodes]
+        if tr.is_structure:
+            self.S = StructureSide(structure, faces_global, subcycle)
+            self.ps = Participant("Structure", tr, self.n_if)
+            self.ps.write_data("Position", self.S.positions())
+            self.ps.write_data("Velocity", self.S.v_secant)
+            self.ps.initialize(self.S.mass)
+        if tr.is_fluid:
+            self.pf = Participant("Fluid", tr, self.n_if)
+            self.pf.initialize()
+            cfg = fluid_solver.cfg
+            self.contact = Contact(self.faces, self.dim, cfg.dx, cfg.h, cfg.c0, contact, flags,
+                                   self.pf.read_data("Mass"))
+            self.F = FluidSide(fluid_solver, self.contact, tr, self.n_if,
+                               self.pf.read_data("Position"), self.pf.read_data("Velocity"))
+            self.pf.write_data("Force", self.F.f_nodes)
+            self.pf.initial_forces()
+        else:
+            self.contact = None
+        if tr.is_structure:
+            self.ps.initial_forces()
+        self.dt = self._estimate_dt()
+
+    def _estimate_dt(self) -> float:
+        d = math.inf
+        if self.F is not None:
+            d = min(d, self.F.limit())
+        if self.S is not None:
+            d = min(d, self.S.limit())
+        return min(d, self.dt_max)
+
+    def step(self) -> None:
+        """One coupling window (module docstring, steps 1-4)."""
+        t0 = time.perf_counter()
+        F_in = None
+        if self.ps is not None:
+            F_in = self.ps.read_data("Force").copy()
+            self.ps.propose_time_step(min(self.S.limit(), self.dt_max))
+        if self.pf is not None:
+            self.pf.propose_time_step(min(self.F.limit(), self.dt_max))
+        dt = (self.ps or self.pf).get_max_time_step_size()
+        if not (dt > 0 and math.isfinite(dt)):
+            raise RuntimeError(f"coupling: agreed time step {dt!r} s is not finite and positive "
+                               f"(no fluid, structure or contact limit); set dt_max")
+        t1 = time.perf_counter()
+        if self.S is not None:
+            x, v = self.S.solve(dt, F_in)
+            self.ps.write_data("Position", x)
+            self.ps.write_data("Velocity", v)
+            t2 = time.perf_counter()
+            self.ps.advance(dt)
+            t3 = time.perf_counter()
+            self.wall["structure"] += t2 - t1
+            self.wall["exchange"] += t3 - t2
+            t1 = t3
+        if self.F is not None:
+            xn = self.pf.read_data("Position")
+            vn = self.pf.read_data("Velocity")
+            t2 = time.perf_counter()
+            c0 = self.F.wall_contact
+            self.F.step(dt, xn, vn)
+            self.pf.write_data("Force", self.F.f_nodes)
+            t3 = time.perf_counter()
+            self.pf.advance(dt)
+            t4 = time.perf_counter()
+            dc = self.F.wall_contact - c0
+            self.wall["exchange"] += (t2 - t1) + (t4 - t3)
+            self.wall["contact"] += dc
+            self.wall["fluid"] += (t3 - t2) - dc
+        self.wall["exchange"] += t1 - t0 if self.S is None else 0.0
+        self.t += dt
+        self.steps += 1
+        self.dt = self._estimate_dt()
+
+    # -- monitors -------------------------------------------------------------------------
+    def interface_positions(self) -> np.ndarray:
+        """Interface node positions (n_if, 3) as the fluid last saw them (x^{n+1})."""
+        if self.F is not None:
+            return self.F.xn
+        return self.S.positions()
+
+    def coupling_share(self) -> float:
+        w = self.wall
+        tot = sum(w.values())
+        return (w["contact"] + w["exchange"]) / tot if tot > 0 else 0.0
+
+    def net_force_error(self) -> float:
+        """|sum of particle contact forces + sum of nodal reactions| / sum |F| of the last
+        contact evaluation (this rank's rows): conservation at the interface."""
+        if self.F is None:
+            return 0.0
+        P = self.fluid_solver.P
+        n = P.n_local
+        fp = (P.m[:n, None] * self.F.a_c[:n]).sum(axis=0)
+        fn = self.F.f_nodes.sum(axis=0)
+        scale = max(float(self.contact.stats[3]), 1e-300)
+        return float(np.abs(fp + fn).max() / scale)

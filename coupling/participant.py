@@ -1,0 +1,119 @@
+"""A preCICE-shaped participant over a transport (coupling/transport.py).
+
+The calls and their order (the same on every rank, so that MPI collectives match; a
+preCICE transport could replace ours behind the same calls)::
+
+    p = Participant("Structure" | "Fluid", transport, n_vertices, dim)
+    p.initialize()                 # structure: writes initial Position/Velocity/Mass first
+    while running:
+        p.propose_time_step(limit) # this side's stable step
+        dt = p.get_max_time_step_size()    # the agreed dt: min over every rank
+        structure: F = p.read_data("Force"); solve(dt, F); p.write_data("Position", x); ...
+        fluid:     x = p.read_data("Position"); solve(dt, x); p.write_data("Force", f)
+        p.advance(dt)
+    p.finalize()
+
+Data on the interface mesh (one vertex per interface node, ids 0..n-1): the structure writes
+"Position", "Velocity" (n, 3) at the end of its window (explicit staggered, structure first);
+the fluid writes "Force" (n, 3) [N], its part of the nodal contact forces (conservative
+mapping: the nodal forces are the exact reactions of the particle forces). A read returns
+the partner's latest write: the exchange happens in the writer's ``advance`` and the
+reader's first ``read_data`` of the window.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class Participant:
+    def __init__(self, name: str, transport, n_vertices: int, dim: int = 3):
+        if name not in ("Fluid", "Structure"):
+            raise ValueError(f"participant name {name!r}; allowed: 'Fluid' or 'Structure'")
+        self.name = name
+        self.tr = transport
+        self.n = int(n_vertices)
+        # motion message: positions, velocities (n, 3) each, packed
+        self._motion = np.zeros((2, self.n, 3))
+        self._force = np.zeros((self.n, 3))
+        self._force_in = np.zeros((self.n, 3))
+        self._fresh_motion = False
+        self._fresh_force = False
+        self.mass = None
+        self.windows = 0
+        self.initialized = False
+
+    # -- lifecycle ------------------------------------------------------------------------
+    def initialize(self, mass: np.ndarray | None = None) -> None:
+        """Exchange the initial interface: node masses (for the contact bound) and the
+        Position/Velocity written before this call (structure) -> fluid."""
+        m = np.zeros((1, self.n, 3))
+        if self.name == "Structure":
+            m[0, :, 0] = mass
+        self._send_or_recv_motion(m, self.name == "Structure")
+        self.mass = m[0, :, 0].copy()
+        self._exchange_motion(self.name == "Structure")
+        self.initialized = True
+
+    def finalize(self) -> None:
+        self.initialized = False
+
+    # -- time step ------------------------------------------------------------------------
+    def propose_time_step(self, dt_local: float) -> None:
+        self.tr.propose_dt(dt_local)
+
+    def get_max_time_step_size(self) -> float:
+        return self.tr.min_dt()
+
+    # -- data -----------------------------------------------------------------------------
+    def write_data(self, name: str, values: np.ndarray) -> None:
+        v = np.asarray(values, dtype=float)
+        if name == "Position" and self.name == "Structure":
+            self._motion[0, :, :v.shape[1]] = v
+        elif name == "Velocity" and self.name == "Structure":
+            self._motion[1, :, :v.shape[1]] = v
+        elif name == "Force" and self.name == "Fluid":
+            self._force[:, :v.shape[1]] = v
+        else:
+            raise ValueError(f"participant {self.name} cannot write {name!r}")
+
+    def read_data(self, name: str) -> np.ndarray:
+        if self.name == "Fluid" and name in ("Position", "Velocity"):
+            if not self._fresh_motion:
+                self._exchange_motion(False)
+            return self._motion[0 if name == "Position" else 1]
+        if self.name == "Structure" and name == "Force":
+            if not self._fresh_force:
+                self._force_in = self.tr.forces(self._force_in, sender=False)
+                self._fresh_force = True
+            return self._force_in
+        if name == "Mass":
+            return self.mass
+        raise ValueError(f"participant {self.name} cannot read {name!r}")
+
+    def advance(self, dt: float) -> None:
+        """End of the window: send what this side wrote."""
+        if self.name == "Structure":
+            self._exchange_motion(True)
+            self._fresh_force = False
+        else:
+            self.tr.forces(self._force, sender=True)
+            self._fresh_motion = False
+        self.windows += 1
+
+    # -- internals ------------------------------------------------------------------------
+    def _send_or_recv_motion(self, buf, sender):
+        self.tr.setup(buf, sender=sender)
+
+    def _exchange_motion(self, sender: bool) -> None:
+        self.tr.motion(self._motion, sender=sender)
+        if not sender:
+            self._fresh_motion = True
+
+    def initial_forces(self) -> None:
+        """Fluid: send the forces of the start (t = 0) so that the structure's first window
+        has them; structure: receive them (read_data('Force') then returns them)."""
+        if self.name == "Fluid":
+            self.tr.forces(self._force, sender=True)
+        else:
+            self._force_in = self.tr.forces(self._force_in, sender=False)
+            self._fresh_force = True

@@ -1,0 +1,154 @@
+"""Transports of the coupling data: in-memory (one process) and mpi4py (process groups).
+
+Both offer the same four operations, called in the same order by both sides of the explicit
+staggered scheme (coupling/coupled.py), so the MPI collectives always match:
+
+- ``min_dt(dt_local) -> dt``: the agreed time step, min over every rank;
+- ``motion(buf)``: interface node positions/velocities, structure -> every fluid rank
+  (MPI: Bcast from the structure rank; buf is filled on the fluid ranks);
+- ``forces(buf) -> total``: nodal forces, sum of the fluid ranks' parts onto the structure
+  rank (MPI: Reduce(SUM) to the structure rank; the structure contributes zeros);
+- ``fluid_sum(arr)``: in-place sum over the fluid ranks (particle contact accelerations of a
+  fluid replicated on several ranks, each rank computing the contact of its block of rows).
+
+Roles: :class:`InMemoryTransport` holds both roles in one process. :class:`MpiTransport`
+splits COMM_WORLD into the fluid ranks and one structure rank (the last rank by default).
+``make_transport()`` chooses by how the program was started (``mpiexec -n k`` with k >= 2
+gives MPI).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class InMemoryTransport:
+    """Both participants in this process: the mailboxes are plain arrays."""
+
+    is_fluid = True
+    is_structure = True
+    fluid_rank = 0
+    n_fluid = 1
+    ranks = 1
+    is_root = True
+
+    def __init__(self):
+        self._motion = None
+        self._forces = None
+        self._dts: list[float] = []
+        self.bytes_sent = 0
+
+    # structure side puts, fluid side takes (same process, called in that order)
+    def setup(self, buf: np.ndarray, sender: bool = False) -> None:
+        """Once at initialize: structure -> fluid (node masses)."""
+        if sender:
+            self._setup = buf.copy()
+        else:
+            buf[...] = self._setup
+
+    def motion(self, buf: np.ndarray, sender: bool = False) -> None:
+        if sender:
+            self._motion = buf.copy()
+            self.bytes_sent += buf.nbytes
+        else:
+            buf[...] = self._motion
+
+    def forces(self, buf: np.ndarray, sender: bool = False):
+        if sender:
+            self._forces = buf.copy()
+            self.bytes_sent += buf.nbytes
+            return None
+        return self._forces.copy()
+
+    def propose_dt(self, dt: float) -> None:
+        self._dts.append(float(dt))
+
+    def min_dt(self) -> float:
+        """The min of the proposals of this round (every side proposes before either asks)."""
+        if self._dts:
+            self._agreed = min(self._dts)
+            self._dts = []
+        return self._agreed
+
+    def fluid_sum(self, arr: np.ndarray) -> None:
+        return None
+
+    def fluid_min(self, value: float) -> float:
+        return value
+
+    def barrier(self) -> None:
+        return None
+
+
+class MpiTransport:
+    """COMM_WORLD split into fluid ranks [0, size - 1) and the structure rank size - 1
+    (``structure_rank`` may name another). Needs size >= 2."""
+
+    def __init__(self, comm=None, structure_rank: int | None = None):
+        from mpi4py import MPI
+        self.MPI = MPI
+        self.comm = comm or MPI.COMM_WORLD
+        size = self.comm.Get_size()
+        if size < 2:
+            raise ValueError("MpiTransport needs >= 2 ranks (fluid and structure); "
+                             "run with one process for the in-memory transport")
+        self.rank = self.comm.Get_rank()
+        self.srank = size - 1 if structure_rank is None else int(structure_rank)
+        self.is_structure = self.rank == self.srank
+        self.is_fluid = not self.is_structure
+        self.fluid_comm = self.comm.Split(0 if self.is_fluid else 1, self.rank)
+        self.n_fluid = size - 1
+        self.fluid_rank = self.fluid_comm.Get_rank() if self.is_fluid else -1
+        self.ranks = size
+        self.is_root = self.rank == (0 if self.srank != 0 else 1)
+        self.bytes_sent = 0
+        self._dt = None
+
+    def setup(self, buf: np.ndarray, sender: bool = False) -> None:
+        self.comm.Bcast(buf, root=self.srank)
+
+    def motion(self, buf: np.ndarray, sender: bool = False) -> None:
+        self.comm.Bcast(buf, root=self.srank)
+        if sender:
+            self.bytes_sent += buf.nbytes
+
+    def forces(self, buf: np.ndarray, sender: bool = False):
+        """Fluid ranks send their parts (sender=True); the structure receives the sum."""
+        if self.is_structure:
+            part = np.zeros_like(buf)
+            out = np.zeros_like(buf)
+            self.comm.Reduce(part, out, op=self.MPI.SUM, root=self.srank)
+            return out
+        self.comm.Reduce(np.ascontiguousarray(buf), None, op=self.MPI.SUM, root=self.srank)
+        self.bytes_sent += buf.nbytes
+        return None
+
+    def propose_dt(self, dt: float) -> None:
+        self._dt = float(dt)
+
+    def min_dt(self) -> float:
+        dt = self.comm.allreduce(self._dt, op=self.MPI.MIN)
+        self._dt = None
+        return dt
+
+    def fluid_sum(self, arr: np.ndarray) -> None:
+        if self.is_fluid and self.n_fluid > 1:
+            self.fluid_comm.Allreduce(self.MPI.IN_PLACE, arr, op=self.MPI.SUM)
+
+    def fluid_min(self, value: float) -> float:
+        if self.is_fluid and self.n_fluid > 1:
+            return self.fluid_comm.allreduce(value, op=self.MPI.MIN)
+        return value
+
+    def barrier(self) -> None:
+        self.comm.Barrier()
+
+
+def make_transport():
+    """MpiTransport when started by mpiexec with >= 2 ranks, else InMemoryTransport."""
+    try:
+        from mpi4py import MPI
+        if MPI.COMM_WORLD.Get_size() >= 2:
+            return MpiTransport()
+    except ImportError:  # pragma: no cover
+        pass
+    return InMemoryTransport()

@@ -1,0 +1,117 @@
+"""The run contract: files written, bad --set refused, restart bit for bit, every scene steps."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cases.runner import run
+from cases.scene import ConfigError
+from cases.scenes import get, registry
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def cli(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "cases", *args], cwd=cwd, capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_bad_set_is_refused_before_any_work(tmp_path):
+    r = cli("run", "hydrostatic", "--out", str(tmp_path / "o"), "--set", "alpha=-1")
+    assert r.returncode == 2
+    assert "'alpha'" in r.stderr and "-1" in r.stderr and "allowed" in r.stderr
+    assert not (tmp_path / "o").exists()
+    r = cli("run", "hydrostatic", "--out", str(tmp_path / "o"), "--set", "no_such=1")
+    assert r.returncode == 2 and "no parameter 'no_such'" in r.stderr
+    r = cli("run", "hydrostatic", "--set", "eos=steam")
+    assert r.returncode == 2 and "one of tait, linear" in r.stderr
+    with pytest.raises(ConfigError, match="'dx'.*not a float"):
+        get("hydrostatic").resolve({"dx": "fine"})
+
+
+def test_list_and_show():
+    r = cli("list")
+    assert r.returncode == 0 and "hydrostatic" in r.stdout and "dam-break" in r.stdout
+    r = cli("show", "dam-break")
+    assert r.returncode == 0 and "c0" in r.stdout
+
+
+def test_hydrostatic_coarse(tmp_path):
+    """The hydrostatic scene at a coarse spacing meets the issue's targets."""
+    s = run(get("hydrostatic"), {"dx": 0.025, "t_end": 2.0, "output_dt": 1.0}, tmp_path, quiet=True)
+    m = s["metrics"]
+    assert m["pressure_error_rel"] < 0.01
+    assert m["max_speed_rel"] < 0.01
+    assert m["level_error_dx"] < 0.5
+    for f in ("summary.json", "config.json", "gauges.csv", "speed.csv", "particles.pvd"):
+        assert (tmp_path / f).exists(), f
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["particles"] > 0 and summary["ranks"] == 1 and summary["steps"] > 0
+    cfg = json.loads((tmp_path / "config.json").read_text())
+    assert cfg["parameters"]["dx"] == 0.025
+    assert open(tmp_path / "gauges.csv").readline().startswith("t,")
+    vtus = sorted((tmp_path / "particles").glob("*.vtu"))
+    assert len(vtus) == 3  # t = 0, 1, 2
+    import meshio
+    mesh = meshio.read(vtus[-1])
+    assert {"velocity", "pressure", "density", "kind"} <= set(mesh.point_data)
+
+
+def test_restart_bit_for_bit(tmp_path):
+    sc = get("dam-break")
+    base = {"dx": 0.05715 / 8, "t_end": 0.05, "output_dt": 0.0, "sample_dt": 0.01}
+    full = run(sc, dict(base, restart_dt=0.03), tmp_path / "full", quiet=True)
+    assert (tmp_path / "full" / "restart.npz").exists()
+    # the restart file holds the state at t = 0.03; continue it to 0.05 elsewhere
+    cont = run(sc, {}, tmp_path / "cont", restart=tmp_path / "full" / "restart.npz", quiet=True)
+    a = np.load(tmp_path / "full" / "restart.npz")
+    assert 0.03 <= float(a["m_t"]) < 0.04
+    assert cont["steps"] == full["steps"]
+    f1 = np.loadtxt(tmp_path / "full" / "front.csv", delimiter=",", skiprows=1)
+    f2 = np.loadtxt(tmp_path / "cont" / "front.csv", delimiter=",", skiprows=1)
+    assert f1.shape == f2.shape and np.array_equal(f1, f2)
+    import meshio
+    m1 = meshio.read(sorted((tmp_path / "full" / "particles").glob("*.vtu"))[-1])
+    m2 = meshio.read(sorted((tmp_path / "cont" / "particles").glob("*.vtu"))[-1])
+    o1 = np.argsort(m1.point_data["gid"])
+    o2 = np.argsort(m2.point_data["gid"])
+    assert np.array_equal(m1.points[o1], m2.points[o2])
+    assert np.array_equal(m1.point_data["velocity"][o1], m2.point_data["velocity"][o2])
+
+
+def test_unstable_run_stops_with_message(tmp_path):
+    """A run whose state goes bad stops with the guard's message, last good state and summary."""
+    from cases.runner import RunFailed
+    from cases.scenes.dam_break import DamBreak
+
+    class Poisoned(DamBreak):
+        name = "poisoned"
+
+        def build(self, cfg):
+            model = super().build(cfg)
+
+            def blow_up(solver):  # runs inside the step, as a real instability would
+                if solver.steps == 5:
+                    k = int(np.nonzero(solver.P.kind[: solver.P.n_local] == 0)[0][0])
+                    solver.P.a[k, 1] = float("inf")
+            model.solver.force_hooks.append(blow_up)
+            return model
+
+    with pytest.raises(RunFailed, match=r"unstable at step 6.*non-finite.*last good state written"):
+        run(Poisoned(), {"dx": 0.05715 / 6, "t_end": 0.05}, tmp_path, quiet=True)
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "unstable" and summary["steps"] == 6
+    good = np.load(tmp_path / "last_good.npz")
+    assert np.all(np.isfinite(good["m_p_v"]))
+    assert (tmp_path / "particles.pvd").exists()
+
+
+@pytest.mark.parametrize("name", sorted(registry()))
+def test_every_scene_takes_steps(name, tmp_path):
+    sc = get(name)
+    s = run(sc, dict(getattr(sc, "smoke", {}), max_steps=3, output_dt=0.0, progress_s=0.0),
+            tmp_path, quiet=True)
+    assert s["steps"] == 3 and s["status"] == "completed"

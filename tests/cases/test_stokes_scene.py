@@ -1,0 +1,88 @@
+"""Scenes stokes-294 and stokes-73.5 (cases/scenes/stokes.py): numbers, refusals, metric
+helpers on analytic signals, and one short coarse wave run."""
+import math
+
+import numpy as np
+import pytest
+
+from cases.runner import run
+from cases.scene import ConfigError
+from cases.scenes import get
+from cases.scenes.stokes import mean_drift_speed, unwrap_periodic, zero_upcrossing_waves
+from fluid.stokes import StokesWave
+
+
+def test_scene_numbers_from_cases_md():
+    a = get("stokes-294").resolve()
+    assert (a["H"], a["L"], a["depth"], a["dx"], a["deep"]) == (16.0, 294.0, 24.0, 0.5, True)
+    b = get("stokes-73.5").resolve()
+    assert (b["H"], b["L"], b["depth"], b["dx"]) == (4.0, 73.5, 6.0, 0.125)
+    assert b["t_end"] == pytest.approx(10 * math.sqrt(2 * math.pi * 73.5 / 9.81), rel=1e-6)
+    sc = get("stokes-73.5")
+    assert sc.report_param == "dx"
+    assert [b["H"] / v for v in sc.report_values] == [8.0, 16.0, 32.0]
+    assert get("stokes-73.5-developed").resolve()["developed"] is True
+
+
+@pytest.mark.parametrize("values, words", [
+    ({"H": 12.0}, ["H/L", "Miche", "allowed"]),
+    ({"dx": 0.35}, ["dx", "depth", "whole"]),
+    ({"dx": 2.5}, ["dx", "coarse"]),
+    ({"deep": False}, ["secondary-crest"]),
+    ({"deep": False, "H": 0.5, "water_depth": 5.0}, ["tank depth = 6 m is deeper", "h = 5 m"]),
+])
+def test_bad_parameters_refused(values, words):
+    with pytest.raises(ConfigError) as e:
+        get("stokes-73.5").resolve(values)
+    for w in words:
+        assert w in str(e.value)
+
+
+def test_wave_analysis_on_the_analytic_signal():
+    w = StokesWave(4.0, L=73.5, deep=True)
+    t = np.arange(0.0, 8 * w.T, w.T / 50)
+    waves = zero_upcrossing_waves(t, w.eta(10.0, t))
+    assert len(waves["H"]) == 7
+    assert np.allclose(waves["H"], w.H, rtol=2e-3)
+    assert np.allclose(waves["crest"], w.crest, rtol=2e-3)
+    assert np.allclose(waves["trough"], w.trough, rtol=2e-3)
+    assert np.allclose(waves["T"], w.T, rtol=1e-3)
+
+
+def test_drift_and_unwrap_on_the_analytic_orbit():
+    w = StokesWave(4.0, L=73.5, deep=True)
+    t = np.arange(0.0, 8 * w.T, w.T / 50)
+    z0 = -0.0625
+    X = np.array([w.lagrangian(np.array([[30.0, z0]]), ti)[0][0] for ti in t])
+    xw = np.mod(X[:, 0], 73.5)
+    assert np.allclose(unwrap_periodic(xw, 73.5), X[:, 0])
+    Us = float(w.stokes_drift(z0))
+    TL = 2 * math.pi / (w.sigma - w.k * Us)
+    assert mean_drift_speed(t, X[:, 0], TL) == pytest.approx(Us, rel=5e-3)
+
+
+def test_short_coarse_wave_keeps_its_height(tmp_path):
+    """stokes-73.5 at H/dx = 8 from the developed start, two periods: every gauge's wave height
+    within 15 % of H and the tracer's vertical velocity within 35 % (RMS over a sigma).
+    (Measured: 1-14 % height error; longer runs at finer spacing are in the report.)"""
+    T = math.sqrt(2 * math.pi * 73.5 / 9.81)
+    s = run(get("stokes-73.5-developed"),
+            {"dx": 0.5, "t_end": 2.0 * T, "output_dt": 0.0, "progress_s": 0.0}, tmp_path, quiet=True)
+    m = s["metrics"]
+    assert s["status"] == "completed"
+    assert m["height_error_rel"] < 0.15, m
+    assert m["period_error_rel"] < 0.05, m
+    assert m["w_tracer_rms_euler_rel"] < 0.35, m
+    assert m["mass_error_rel"] < 0.02, m
+    for name in ("height_error_rel", "period_error_rel", "crest_error_rel", "trough_error_rel",
+                 "w_tracer_rms_rel", "height_decay_rel", "drift_error_rel", "mass_error_rel",
+                 "p_deep_error_rel"):
+        assert name in m
+    assert (tmp_path / "tracers.csv").exists() and (tmp_path / "gauges.csv").exists()
+
+
+def test_ramp_start_runs_a_few_steps(tmp_path):
+    s = run(get("stokes-294"), {"dx": 2.0, "max_steps": 5, "output_dt": 0.0, "progress_s": 0.0},
+            tmp_path, quiet=True)
+    assert s["status"] == "completed" and s["steps"] == 5
+    assert s["particles"] == (294 // 2) * (24 // 2) + 3 * (294 // 2)

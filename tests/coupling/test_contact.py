@@ -1,0 +1,212 @@
+"""Contact kernel tests: conservation, resting, bounce, crossings, search, tied contact."""
+import math
+
+import numpy as np
+import pytest
+
+from coupling.contact import Contact, ContactConfig
+from fluid.particles import Kind, Particles
+
+
+def particles(x, v=None, m=1.0):
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    P = Particles(len(x))
+    P.x[:len(x), :x.shape[1]] = x
+    if v is not None:
+        v = np.atleast_2d(np.asarray(v, dtype=float))
+        P.v[:len(x), :v.shape[1]] = v
+    P.m[:len(x)] = m
+    P.kind[:len(x)] = Kind.FLUID
+    P.gid[:len(x)] = np.arange(len(x))
+    return P
+
+
+def pad(a):
+    out = np.zeros((len(a), 3))
+    out[:, :a.shape[1]] = a
+    return out
+
+
+def leapfrog(P, contact, xn, vn, dt, steps, g=None, record=None):
+    """Kick-drift-kick of the particles under contact (and gravity g (3,))."""
+    n = P.n_local
+    a = np.zeros((n, 3))
+    fn = np.zeros((len(xn), 3))
+
+    def acc():
+        a[:] = 0.0
+        fn[:] = 0.0
+        contact.compute(P, xn, vn, a, fn, dt_cross=dt)
+        if g is not None:
+            a[:] += g
+    acc()
+    for k in range(steps):
+        P.v[:n] += 0.5 * dt * a
+        P.x[:n] += dt * P.v[:n]
+        acc()
+        P.v[:n] += 0.5 * dt * a
+        if record is not None:
+            record(k)
+
+
+@pytest.mark.parametrize("two_sided", [False, True])
+def test_action_reaction_force_and_moment(two_sided):
+    rng = np.random.default_rng(1)
+    nn = 12
+    s = np.linspace(0, 1, nn)
+    xn = pad(np.column_stack([s, 0.05 * np.sin(7 * s)])[:, :2])
+    faces = np.column_stack([np.arange(nn - 1), np.arange(1, nn)])[:, ::-1].copy()  # normal up
+    hc = 0.01
+    P = particles(np.column_stack([rng.uniform(0, 1, 400), rng.uniform(-0.06, 0.07, 400)]),
+                  rng.normal(size=(400, 2)), m=rng.uniform(0.5, 2.0, 400))
+    c = Contact(faces, 2, dx=2 * hc, h=0.026, c0=20.0, cfg=ContactConfig(damping=0.3), two_sided=two_sided)
+    vn = pad(rng.normal(size=(nn, 2)))
+    a = np.zeros((400, 3))
+    fn = np.zeros((nn, 3))
+    c.compute(P, xn, vn, a, fn, check=False)
+    assert c.stats[0] >= 20, "too few contacts to test anything"
+    fp = P.m[:400, None] * a
+    scale = np.abs(fp).sum()
+    assert np.abs(fp.sum(axis=0) + fn.sum(axis=0)).max() < 1e-13 * scale
+    mz = lambda r, f: (r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]).sum()
+    assert abs(mz(P.x[:400], fp) + mz(xn, fn)) < 1e-13 * scale
+
+
+def test_action_reaction_3d_triangles():
+    rng = np.random.default_rng(2)
+    xn = np.array([[0, 0, 0], [1, 0, 0.1], [1, 1, 0], [0, 1, -0.1]], dtype=float)
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    P = particles(np.column_stack([rng.uniform(0, 1, 500), rng.uniform(0, 1, 500), rng.uniform(-0.05, 0.1, 500)]),
+                  m=rng.uniform(0.5, 2.0, 500))
+    c = Contact(faces, 3, dx=0.04, h=0.052, c0=20.0)
+    a = np.zeros((500, 3))
+    fn = np.zeros((4, 3))
+    c.compute(P, xn, np.zeros((4, 3)), a, fn, check=False)
+    assert c.stats[0] >= 20
+    fp = P.m[:500, None] * a
+    scale = np.abs(fp).sum()
+    assert np.abs(fp.sum(0) + fn.sum(0)).max() < 1e-13 * scale
+    M = np.cross(P.x[:500], fp).sum(0) + np.cross(xn, fn).sum(0)
+    assert np.abs(M).max() < 1e-13 * scale
+
+
+def test_resting_on_inclined_face():
+    """Frictionless incline at 30 deg: the normal gap settles at h_c - g cos(th) / omega^2 and
+    the particle slides with g sin(th) along the face."""
+    th = math.radians(30)
+    L = 4.0
+    xn = pad(np.array([[0.0, 0.0], [L * math.cos(th), -L * math.sin(th)]]))  # descending to +x
+    faces = np.array([[1, 0]])  # normal (t_y, -t_x) of t = x0 - x1 points up-left
+    n = np.array([math.sin(th), math.cos(th), 0.0])
+    tdir = np.array([math.cos(th), -math.sin(th), 0.0])
+    hc = 0.005
+    c = Contact(faces, 2, dx=2 * hc, h=0.013, c0=20.0, cfg=ContactConfig(damping=1.0))
+    P = particles([0.2 * tdir[:2] + hc * n[:2]])
+    g = np.array([0.0, -9.81, 0.0])
+    dt = c.dt_limit(1.0, 1.0)
+    w2 = c.omega ** 2
+    T = 0.3
+    steps = int(T / dt)
+    leapfrog(P, c, xn, np.zeros((2, 3)), dt, steps, g=g)
+    r = P.x[0] - xn[0]
+    gap = r @ n
+    assert abs(gap - (hc - 9.81 * math.cos(th) / w2)) < 1e-3 * hc
+    s_along = r @ tdir
+    s_exp = 0.2 + 0.5 * 9.81 * math.sin(th) * (steps * dt) ** 2
+    assert abs(s_along - s_exp) < 2e-3 * s_exp
+    assert abs(P.v[0] @ n) < 1e-6
+
+
+@pytest.mark.parametrize("speed", [1.0, 30.0])
+def test_elastic_bounce(speed):
+    """Undamped penalty: rebound speed equals impact speed, and the particle never reaches
+    the face (d > 0)."""
+    xn = pad(np.array([[1.0, 0.0], [0.0, 0.0]]))   # normal +y
+    faces = np.array([[0, 1]])
+    hc = 0.005
+    c = Contact(faces, 2, dx=2 * hc, h=0.013, c0=20.0, cfg=ContactConfig(speed=speed))
+    P = particles([[0.5, 2 * hc]], [[0.0, -speed]])
+    dt = c.dt_limit(1.0, speed)
+    dmin = [1.0]
+
+    def rec(k):
+        dmin[0] = min(dmin[0], P.x[0, 1])
+    leapfrog(P, c, xn, np.zeros((2, 3)), dt, int(4 * hc / speed / dt) + int(20 / (c.omega * dt)), record=rec)
+    ratio = P.v[0, 1] / speed
+    print(f"bounce at {speed} m/s: rebound ratio {ratio:.6f}, min gap {dmin[0] / hc:.3f} h_c")
+    assert P.x[0, 1] > hc  # left the contact layer
+    assert abs(ratio - 1.0) < 1e-3
+    assert dmin[0] > 0.0
+    assert c.crossings == 0
+
+
+def test_crossing_counter_counts_and_contact_prevents():
+    rng = np.random.default_rng(3)
+    nn = 21
+    s = np.linspace(0, 1, nn)
+    xn = pad(np.column_stack([s, 0.02 * np.cos(5 * s)]))
+    faces = np.column_stack([np.arange(1, nn), np.arange(nn - 1)])  # normal up
+    hc = 0.005
+    V = 30.0
+    pts = np.column_stack([rng.uniform(0.05, 0.95, 200), rng.uniform(0.03, 0.05, 200)])
+    vel = np.column_stack([rng.uniform(-3, 3, 200), -V * np.ones(200)])
+    c = Contact(faces, 2, dx=2 * hc, h=0.013, c0=20.0, cfg=ContactConfig(speed=V))
+    P = particles(pts, vel)
+    dt = c.dt_limit(1.0, V)
+    leapfrog(P, c, xn, np.zeros((nn, 3)), dt, int(0.1 / V / dt) + 200)
+    assert c.crossings == 0
+    assert (P.v[:200, 1] > 0).all()
+    # the counter itself: a soft contact (omega 100x lower) lets them through
+    c2 = Contact(faces, 2, dx=2 * hc, h=0.013, c0=20.0, cfg=ContactConfig(omega=c.omega / 100, depth=1.0))
+    c2.compute = lambda *a, **k: Contact.compute(c2, *a, **dict(k, check=False))
+    P2 = particles(pts, vel)
+    leapfrog(P2, c2, xn, np.zeros((nn, 3)), dt, int(0.1 / V / dt) + 200)
+    assert c2.crossings > 100
+    # and a contact too soft for the speed stops with a message naming the limit
+    from coupling.contact import StabilityError
+    c3 = Contact(faces, 2, dx=2 * hc, h=0.013, c0=20.0)
+    with pytest.raises(StabilityError, match="speed"):
+        leapfrog(particles(pts, vel), c3, xn, np.zeros((nn, 3)), dt, int(0.1 / V / dt) + 200)
+
+
+def test_face_grid_matches_brute_force():
+    """Every contact found through the face grid equals the brute-force pass over all faces."""
+    rng = np.random.default_rng(4)
+    nn = 200
+    ang = np.linspace(0, 2 * np.pi, nn, endpoint=False)
+    xn = pad(np.column_stack([0.5 * np.cos(ang), 0.5 * np.sin(ang)]))
+    faces = np.column_stack([np.arange(nn), (np.arange(nn) + 1) % nn])
+    P = particles(rng.uniform(-0.6, 0.6, size=(3000, 2)))
+    c = Contact(faces, 2, dx=0.02, h=0.026, c0=20.0, two_sided=True)
+    a = np.zeros((3000, 3))
+    fn = np.zeros((nn, 3))
+    c.compute(P, xn, np.zeros((nn, 3)), a, fn, check=False)
+    a_ref = np.zeros((3000, 3))
+    for f in range(nn):  # one face at a time: no grid can miss it
+        cf = Contact(faces[f:f + 1], 2, dx=0.02, h=0.026, c0=20.0, two_sided=True)
+        cf.node_mass = np.full(nn, np.inf)
+        cf.compute(P, xn, np.zeros((nn, 3)), a_ref, np.zeros((nn, 3)), check=False)
+    assert c.stats[0] > 50
+    assert np.array_equal(a != 0, a_ref != 0)
+    assert np.allclose(a, a_ref, rtol=1e-13, atol=0)
+
+
+def test_tied_contact_holds_and_conserves():
+    xn = pad(np.array([[1.0, 0.0], [0.0, 0.0]]))
+    faces = np.array([[0, 1]])
+    c = Contact(faces, 2, dx=0.01, h=0.013, c0=20.0, cfg=ContactConfig(tie_dist=0.008, damping=0.5))
+    P = particles([[0.3, 0.005], [0.6, 0.004], [0.5, 0.05]], [[1.0, 0.5], [0, 0], [0, 0]])
+    assert c.tie(P, xn) == 2
+    x0 = P.x[:2].copy()
+    a = np.zeros((3, 3))
+    fn = np.zeros((2, 3))
+    P.x[0, 0] += 0.002
+    c.compute(P, xn, np.zeros((2, 3)), a, fn)
+    fp = P.m[:3, None] * a
+    assert np.abs(fp.sum(0) + fn.sum(0)).max() < 1e-13 * np.abs(fp).sum()
+    mz = lambda r, f: (r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]).sum()
+    assert abs(mz(P.x[:3], fp) + mz(xn, fn)) < 1e-13 * np.abs(fp).sum()
+    P.x[0, 0] -= 0.002
+    dt = c.dt_limit(1.0, 1.0)
+    leapfrog(P, c, xn, np.zeros((2, 3)), dt, 2000, g=np.array([0, -9.81, 0]))
+    assert np.abs(P.x[:2] - x0).max() < 0.05 * 0.01   # held within 5 % of a spacing

@@ -1,0 +1,34 @@
+import numpy as np
+import pytest
+
+from fluid import eos
+
+
+@pytest.mark.parametrize("eos_id", [eos.TAIT, eos.LINEAR])
+def test_round_trip(eos_id):
+    rho = np.linspace(990.0, 1010.0, 11)
+    p = np.empty_like(rho)
+    c = np.empty_like(rho)
+    eos.pressure(rho, p, c, len(rho), eos_id, 1000.0, 30.0, 7.0, 0.0, -np.inf)
+    assert np.allclose(eos.density(p, eos_id, 1000.0, 30.0, 7.0, 0.0), rho, rtol=1e-13)
+    # c^2 = dp/drho
+    dp = np.gradient(p, rho)
+    assert np.allclose(c[1:-1] ** 2, dp[1:-1], rtol=1e-3)
+
+
+def test_cutoff_pressure():
+    rho = np.array([900.0, 1000.0])
+    p, c = np.empty(2), np.empty(2)
+    eos.pressure(rho, p, c, 2, eos.TAIT, 1000.0, 30.0, 7.0, 0.0, -1000.0)
+    assert p[0] == -1000.0 and p[1] == 0.0
+
+
+@pytest.mark.parametrize("eos_id", [eos.TAIT, eos.LINEAR])
+def test_hydrostatic_profile_balances_gravity(eos_id):
+    # dp/dd = rho g along the profile (section 2.3)
+    d = np.linspace(0.0, 10.0, 2001)
+    rho = eos.hydrostatic_density(d, 9.81, eos_id, 1000.0, 40.0, 7.0)
+    p, c = np.empty_like(rho), np.empty_like(rho)
+    eos.pressure(rho, p, c, len(rho), eos_id, 1000.0, 40.0, 7.0, 0.0, -np.inf)
+    dpdd = np.gradient(p, d)
+    assert np.allclose(dpdd[1:-1], rho[1:-1] * 9.81, rtol=1e-5)

@@ -1,0 +1,48 @@
+"""Kernel moments on a lattice: zeroth = 1, first = 0, gradient consistency sum V x_ji grad W = I (h = 2 dx)."""
+import numpy as np
+import pytest
+
+from fluid.geometry import lattice
+from fluid.kernels import CUBIC, WENDLAND_C2, dw_dq, sigma, w
+
+
+@pytest.mark.parametrize("kernel_id", [CUBIC, WENDLAND_C2])
+@pytest.mark.parametrize("dim", [2, 3])
+def test_moments(kernel_id, dim):
+    dx = 0.1
+    h = 2.0 * dx  # lattice sums converge to the integrals as dx/h falls
+    pts = lattice((-1.0,) * dim, (1.0,) * dim, dx, dim)
+    xi = np.zeros(3)
+    xi[:dim] = 0.0123  # off-lattice point
+    d = xi - pts
+    r = np.linalg.norm(d, axis=1)
+    s = sigma(kernel_id, dim, h)
+    W = np.array([w(kernel_id, q, s) for q in r / h])
+    dW = np.array([dw_dq(kernel_id, q, s) for q in r / h]) / h
+    V = dx**dim
+    assert abs(np.sum(W) * V - 1.0) < 2e-3
+    first = (W[:, None] * (-d)).sum(axis=0) * V
+    assert np.all(np.abs(first) < 1e-3 * h)
+    grad = np.where(r[:, None] > 0, dW[:, None] * d / np.maximum(r, 1e-300)[:, None], 0.0)
+    M = np.einsum("ja,jb->ab", -d, grad) * V  # sum_j V_j x_ji (x) grad_i W_ij = I
+    assert np.allclose(M[:dim, :dim], np.eye(dim), atol=5e-3)
+
+
+@pytest.mark.parametrize("kernel_id", [CUBIC, WENDLAND_C2])
+def test_integral_and_support(kernel_id):
+    # radial quadrature of the 2D and 3D normalisation, and compact support at q = 2
+    q = np.linspace(0, 2, 20001)
+    for dim, shell in ((2, 2 * np.pi * q), (3, 4 * np.pi * q**2)):
+        Wq = np.array([w(kernel_id, qq, sigma(kernel_id, dim, 1.0)) for qq in q])
+        assert abs(np.trapezoid(Wq * shell, q) - 1.0) < 1e-6
+    assert w(kernel_id, 2.0, 1.0) == 0.0 and dw_dq(kernel_id, 2.0, 1.0) == 0.0
+    # dW/dq is the derivative of W
+    s = 1.0
+    for qq in (0.3, 0.99, 1.01, 1.7):
+        num = (w(kernel_id, qq + 1e-6, s) - w(kernel_id, qq - 1e-6, s)) / 2e-6
+        assert abs(num - dw_dq(kernel_id, qq, s)) < 1e-6
+
+
+def test_bad_kernel_id():
+    with pytest.raises(ValueError, match="kernel_id"):
+        sigma(7, 2, 1.0)

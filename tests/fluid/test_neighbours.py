@@ -1,0 +1,96 @@
+"""The neighbour search against brute force: same pairs, symmetric, no self pair, periodic."""
+import numpy as np
+import pytest
+
+from fluid.neighbours import NeighbourSearch, brute_force_pairs
+from fluid.particles import Particles
+
+
+def cloud(n, dim, L, seed=0):
+    rng = np.random.default_rng(seed)
+    P = Particles(n)
+    P.x[:n, :dim] = rng.uniform(0.0, L, size=(n, dim))
+    P.gid[:n] = np.arange(n)
+    return P
+
+
+def pairs_by_gid(P, S):
+    out = set()
+    for i in range(P.n_local):
+        for k in range(S.nbr_start[i], S.nbr_start[i + 1]):
+            j = S.nbr[k]
+            out.add((int(P.gid[i]), int(P.gid[j]), tuple(np.round(P.x[j] - P.x[i], 9))))
+    return out
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_same_pairs_as_brute_force(dim):
+    P = cloud(600 if dim == 2 else 1500, dim, 1.0)
+    S = NeighbourSearch(0.1, 0.02)
+    S.build(P)
+    got = sorted((i, S.nbr[k]) for i in range(P.n_local) for k in range(S.nbr_start[i], S.nbr_start[i + 1]))
+    want = brute_force_pairs(P.x[:P.n], P.n_local, S.rc)
+    assert got == want
+    pairs = set(got)
+    assert all((j, i) in pairs for i, j in pairs)  # symmetric
+    assert all(i != j for i, j in pairs)           # no self pair
+
+
+def test_rebuild_equals_fresh_build():
+    P = cloud(800, 2, 1.0, seed=1)
+    S = NeighbourSearch(0.1, 0.02)
+    S.build(P)
+    P.x[: P.n_local, :2] += 0.004  # less than skin / 2
+    assert not S.needs_rebuild(P)
+    P.x[int(np.nonzero(P.gid[: P.n_local] == 3)[0][0]), 0] += 0.02  # rows were sorted: find gid 3
+    assert S.needs_rebuild(P)
+    S.build(P)
+    fresh = NeighbourSearch(0.1, 0.02)
+    Q = cloud(800, 2, 1.0, seed=1)
+    Q.x[: Q.n_local, :2] += 0.004
+    Q.x[3, 0] += 0.02
+    fresh.build(Q)
+    assert pairs_by_gid(P, S) == pairs_by_gid(Q, fresh)
+
+
+@pytest.mark.parametrize("axes", [(0,), (0, 1)])
+def test_periodic_images(axes):
+    L = 1.0
+    P = cloud(500, 2, L, seed=2)
+    S = NeighbourSearch(0.1, 0.02, periodic=[(a, 0.0, L) for a in axes])
+    S.build(P)
+    # brute force with minimum-image distances
+    x = P.x[: P.n_local].copy()
+    gid = P.gid[: P.n_local]
+    want = set()
+    for i in range(len(x)):
+        d = x - x[i]
+        for a in axes:
+            d[:, a] -= L * np.round(d[:, a] / L)
+        r = np.linalg.norm(d, axis=1)
+        for j in np.nonzero(r < S.rc)[0]:
+            if j != i:
+                want.add((int(gid[i]), int(gid[j])))
+    got = {(g_i, g_j) for g_i, g_j, _ in pairs_by_gid(P, S)}
+    assert got == want
+    # ghost rows are exact shifted copies of their sources
+    g = np.arange(P.n_ghost)
+    assert np.allclose(P.x[P.n_local + g], P.x[P.ghost_src] + P.ghost_shift, atol=1e-15)
+    if axes == (0, 1):  # corner images exist
+        assert np.any(np.all(P.ghost_shift[:, :2] != 0.0, axis=1))
+
+
+def test_point_query():
+    P = cloud(700, 3, 1.0, seed=3)
+    S = NeighbourSearch(0.1, 0.02)
+    S.build(P)
+    q = np.array([[0.5, 0.5, 0.5], [0.0, 0.0, 0.0], [1.3, 0.5, 0.5]])
+    start, rows = S.query_points(q, 0.15, P.x)
+    for k in range(3):
+        want = set(np.nonzero(np.linalg.norm(P.x[: P.n] - q[k], axis=1) < 0.15)[0])
+        assert set(rows[start[k]:start[k + 1]].tolist()) == want
+
+
+def test_bad_periodic_length():
+    with pytest.raises(ValueError, match="shorter than twice"):
+        NeighbourSearch(0.1, 0.02, periodic=[(0, 0.0, 0.2)])

@@ -1,0 +1,182 @@
+"""The wave maker (fluid/wavemaker.py): ramp, boundary orbit, periodic wrap, developed start,
+and the floor following its orbit inside the solver."""
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from fluid import eos
+from fluid.boundaries import Walls
+from fluid.geometry import box_walls, lattice
+from fluid.hydrostatic import initialise
+from fluid.particles import Kind, Particles
+from fluid.solver import FluidConfig, FluidSolver
+from fluid.stokes import StokesError, StokesWave
+from fluid.wavemaker import WaveMaker, developed_start, ramp
+
+
+def labels_2d(xs, ys):
+    X, Y = np.meshgrid(xs, ys)
+    out = np.zeros((X.size, 3))
+    out[:, 0], out[:, 1] = X.ravel(), Y.ravel()
+    return out
+
+
+def test_ramp_shape_and_integral():
+    Tr = 3.0
+    assert ramp(0.0, Tr) == (0.0, 0.0, 0.0)
+    r, rd, R2 = ramp(Tr, Tr)
+    assert (r, rd) == (1.0, 0.0) and R2 == pytest.approx(0.375 * Tr, rel=1e-14)
+    for t in (0.3, 1.1, 1.5, 2.9, 4.0, 7.5):
+        r, rd, R2 = ramp(t, Tr)
+        e = 1e-6
+        assert rd == pytest.approx((ramp(t + e, Tr)[0] - ramp(t - e, Tr)[0]) / (2 * e), abs=1e-7)
+        assert R2 == pytest.approx(quad(lambda s: ramp(s, Tr)[0] ** 2, 0.0, t, limit=200)[0], rel=1e-9)
+        assert 0.0 <= r <= 1.0
+    assert ramp(1.5, Tr)[0] == pytest.approx(0.5)
+    assert ramp(5.0, 0.0) == (1.0, 0.0, 5.0)  # no ramp: full wave, drift from t = 0
+
+
+def test_full_amplitude_after_ramp_is_the_wave_with_a_drift_lag():
+    """After the ramp the maker moves labels like the undisturbed wave, except that the drift
+    has lost int_0^Tr (1 - r^2) dt = 5 Tr/8 of time."""
+    w = StokesWave(4.0, L=73.5, deep=True)
+    Tr = 2 * w.T
+    wm = WaveMaker(w, dim=2, t_ramp=Tr)
+    x0 = labels_2d(np.linspace(0, 73.5, 7), [-6.0625, -6.1875, -6.3125])
+    t = 3.3 * w.T
+    X = np.empty_like(x0)
+    V = np.empty_like(x0)
+    wm.evaluate(t, x0, X, V)
+    Xw, Vw = w.lagrangian(x0, t, ramp_sq_integral=t - 0.625 * Tr, dim=2)
+    assert np.allclose(X, Xw, atol=1e-12) and np.allclose(V, Vw, atol=1e-12)
+    # floor orbit amplitude ~ a e^{k z0}: the floor really moves (tank shallower than L/2)
+    Z = np.array([wm.lagrangian(x0[:1], ti)[0][0, 1] for ti in np.linspace(t, t + w.T, 200)])
+    assert 0.5 * np.ptp(Z) == pytest.approx(w.a * math.exp(w.k * x0[0, 1]), rel=2e-3)
+
+
+@pytest.mark.parametrize("t", [0.05, 4.0, 13.0, 30.0])
+def test_velocity_is_time_derivative_of_position(t):
+    w = StokesWave(4.0, L=73.5, deep=True)
+    wm = WaveMaker(w, dim=2, t_ramp=2 * w.T)
+    x0 = labels_2d(np.linspace(0, 73.5, 9), [-6.0625, -3.0])
+    e = 1e-5
+    Xp, _ = wm.lagrangian(x0, t + e)
+    Xm, _ = wm.lagrangian(x0, t - e)
+    _, V = wm.lagrangian(x0, t)
+    assert np.allclose((Xp - Xm) / (2 * e), V, atol=1e-6)
+    assert np.all(V[:, 2] == 0.0) and np.all(wm.lagrangian(x0, t)[0][:, 2] == x0[:, 2])
+
+
+def test_periodic_wrap_and_checks():
+    w = StokesWave(4.0, L=73.5, deep=True)
+    wm = WaveMaker(w, dim=2, t_ramp=0.0, periodic=[(0, 0.0, 73.5)])
+    x0 = labels_2d(np.linspace(0.01, 73.49, 50), [-6.0625])
+    X = np.empty_like(x0)
+    V = np.empty_like(x0)
+    for t in (0.0, 1.7, 40.0, 400.0):  # 400 s: the floor has drifted ~45 m
+        wm.evaluate(t, x0, X, V)
+        assert np.all((X[:, 0] >= 0.0) & (X[:, 0] < 73.5))
+        Xu, _ = wm.lagrangian(x0, t)
+        assert np.allclose(np.mod(Xu[:, 0], 73.5), X[:, 0], atol=1e-9)
+    with pytest.raises(StokesError, match="wave lengths"):
+        WaveMaker(w, dim=2, periodic=[(0, 0.0, 70.0)])
+    with pytest.raises(StokesError, match="vertical"):
+        WaveMaker(w, dim=2, periodic=[(1, 0.0, 73.5)])
+    with pytest.raises(StokesError, match="heading"):
+        WaveMaker(StokesWave(4.0, L=73.5, deep=True, direction=(1, 1)), dim=2)
+    fin = StokesWave(0.1, T=1.2, depth=0.4)
+    with pytest.raises(StokesError, match="deeper"):
+        WaveMaker(fin, dim=2, tank_depth=0.5)
+    WaveMaker(fin, dim=2, tank_depth=0.3)
+
+
+def test_three_d_heading_45_degrees():
+    w = StokesWave(2.5, L=147.0, deep=True, direction=(1.0, 1.0))
+    Lx = w.periodic_length(0)
+    wm = WaveMaker(w, dim=3, t_ramp=0.0, periodic=[(0, 0.0, Lx), (1, 0.0, Lx)])
+    x0 = np.array([[10.0, 20.0, -15.0], [100.0, 3.0, -15.0]])
+    X = np.empty_like(x0)
+    V = np.empty_like(x0)
+    wm.evaluate(7.0, x0, X, V)
+    # the horizontal displacement is along the heading, and periodic images move alike
+    dxy = X[:, :2] - x0[:, :2]
+    dxy -= Lx * np.round(dxy / Lx)
+    assert np.allclose(dxy[:, 0], dxy[:, 1])
+    x1 = x0 + np.array([Lx, 0.0, 0.0])
+    X1 = np.empty_like(x1)
+    wm.evaluate(7.0, x1, X1, V)
+    assert np.allclose(X1, X, atol=1e-9)
+
+
+def test_developed_start_state():
+    """Positions and velocities from the labels, density from the second-order pressure."""
+    w = StokesWave(4.0, L=73.5, deep=True)
+    x0 = labels_2d(np.arange(0.25, 73.5, 0.5), np.arange(-5.75, 0.0, 0.5))
+    P = Particles(len(x0))
+    P.x0[:] = x0
+    P.x[:] = x0
+    P.kind[:] = Kind.FLUID
+    dens = lambda p: eos.density(p, eos.TAIT, 1000.0, 40.0, 7.0, 0.0)
+    developed_start(P, w, 2, dens, periodic=[(0, 0.0, 73.5)])
+    Xu, V = w.lagrangian(x0, 0.0, dim=2)
+    assert np.allclose(P.v, V)
+    assert np.allclose(P.x[:, 1], Xu[:, 1]) and np.allclose(P.x[:, 0], np.mod(Xu[:, 0], 73.5))
+    pr = np.empty(len(x0))
+    c = np.empty(len(x0))
+    eos.pressure(P.rho, pr, c, len(x0), eos.TAIT, 1000.0, 40.0, 7.0, 0.0, -1e30)
+    assert np.allclose(pr, w.pressure(P.x[:, 0], P.x[:, 1], 0.0), rtol=1e-9, atol=1e-6)
+    # under the crest (x = 0) the top particle rises above the SWL by about the crest height
+    top = np.argmin(np.abs(x0[:, 0] - 0.25) + np.abs(x0[:, 1] + 0.25))
+    assert P.x[top, 1] > 1.5
+
+
+def test_floor_follows_its_orbit_in_the_solver():
+    """A small periodic tank: after some steps every floor particle sits where the maker says."""
+    L, d, dx = 73.5 / 8, 1.5, 0.25  # a short wave so that the tank is small
+    w = StokesWave(0.4, L=L, deep=True)
+    water = lattice((0.0, -d), (L, 0.0), dx, 2)
+    floor = box_walls((0.0, -d), (L, 0.0), dx, 2, 2, sides=[(1, 0)])
+    nf, nw = len(water), len(floor)
+    P = Particles(nf + nw)
+    P.x[:nf], P.x[nf:] = water, floor
+    P.x0[:] = P.x[: nf + nw]
+    P.kind[:nf], P.kind[nf:] = Kind.FLUID, Kind.BOUNDARY
+    P.group[nf:] = 0
+    P.gid[:] = np.arange(nf + nw)
+    cfg = FluidConfig(dim=2, dx=dx, c0=30.0, alpha=0.02, delta=0.1, cfl=0.4,
+                      periodic=[(0, 0.0, L)])
+    initialise(P, dx, 1, cfg.g, eos.TAIT, cfg.rho0, cfg.c0, cfg.gamma, 2)
+    wm = WaveMaker(w, dim=2, t_ramp=0.5 * w.T, periodic=cfg.periodic, tank_depth=d)
+    walls = Walls()
+    walls.add(0, wm)
+    S = FluidSolver(cfg, P, walls=walls)
+    while S.t < 0.8 * w.T:
+        S.step()
+    n = P.n_local
+    order = np.argsort(P.gid[:n])
+    rows = order[nf:]
+    X, V = wm.lagrangian(P.x0[rows], S.t, wrap=True)
+    assert np.allclose(P.x[rows], X, atol=1e-9)
+    assert np.allclose(P.v[rows], V, atol=1e-9)
+    assert np.max(np.abs(V[:, 1])) > 0.3 * w.a * w.sigma * math.exp(-w.k * d)  # it really moves
+
+
+def test_quiet_ramp_leaves_no_free_wave_in_the_oscillator_model():
+    """q'' + sigma_d^2 q = r(t) cos(sigma t): after a 2-period ramp the free oscillation is
+    comparable to the forced one (kd = 0.513, the paper scenes); after quiet_ramp_time it is not."""
+    from scipy.integrate import solve_ivp
+    from fluid.wavemaker import quiet_ramp_time
+    w = StokesWave(4.0, L=73.5, deep=True)
+    sd = math.sqrt(w.g * w.k * math.tanh(w.k * 6.0))
+    forced = 1.0 / abs(sd ** 2 - w.sigma ** 2)
+    res = {}
+    for name, Tr in (("two", 2 * w.T), ("quiet", quiet_ramp_time(w, 6.0))):
+        f = lambda t, y: [y[1], -sd ** 2 * y[0] + ramp(t, Tr)[0] * math.cos(w.sigma * t)]
+        sol = solve_ivp(f, [0, Tr + 8 * w.T], [0.0, 0.0], rtol=1e-10, atol=1e-12, dense_output=True)
+        t = np.linspace(Tr + w.T, Tr + 8 * w.T, 2000)
+        free = sol.sol(t)[0] - np.cos(w.sigma * t) / (sd ** 2 - w.sigma ** 2)
+        res[name] = np.max(np.abs(free)) / forced
+    assert quiet_ramp_time(w, 6.0) / w.T == pytest.approx(4.795, abs=1e-3)
+    assert res["two"] > 0.5 and res["quiet"] < 0.01, res
