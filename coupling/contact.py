@@ -133,14 +133,17 @@ class FaceGrid:
         self.items = np.zeros(4 * max(len(self.faces), 1), dtype=np.int64)
         self.start = np.zeros(2, dtype=np.int64)
         self.fill = np.zeros(1, dtype=np.int64)
+        self.used = np.unique(self.faces)
 
     def build(self, xn3: np.ndarray, dim: int) -> None:
         f = self.faces
-        used = xn3[np.unique(f)] if f.size else np.zeros((1, 3))
+        used = xn3[self.used] if f.size else np.zeros((1, 3))
         lo = used.min(axis=0) - self.pad - 1e-12
         hi = used.max(axis=0) + self.pad + 1e-12
-        seg = np.linalg.norm(xn3[f[:, 1]] - xn3[f[:, 0]], axis=1) if f.size else np.ones(1)
-        cell = max(float(np.median(seg)), 2.0 * self.pad, 1e-12)
+        if not hasattr(self, "cell0"):  # the typical face size, from the first build
+            seg = np.linalg.norm(xn3[f[:, 1]] - xn3[f[:, 0]], axis=1) if f.size else np.ones(1)
+            self.cell0 = max(float(np.median(seg)), 2.0 * self.pad, 1e-12)
+        cell = self.cell0
         ext = hi - lo
         ncell = np.maximum(np.ceil(ext / cell).astype(np.int64), 1)
         if dim == 2:

@@ -1,1 +1,6 @@
-"""fluid package."""
+"""fluid: weakly compressible SPH (numba). See fluid/solver.py for the step."""
+import os
+
+# numba's OpenMP threads spin at every barrier by default; on a loaded machine (MPI ranks,
+# other jobs) that makes a step ten times slower. Passive waiting costs nothing when idle.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")

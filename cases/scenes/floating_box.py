@@ -204,12 +204,15 @@ class FloatingBox(Scene):
                "coupling_share": float(series["coupling.csv"]["coupling_share"][-1]),
                "crossings": float(series["coupling.csv"]["crossings"][-1])}
         T_ref = 2 * math.pi * math.sqrt((d_ref + math.pi * cfg["B"] / 8) / 9.81)
-        y = dr - d_mean
-        up = np.nonzero((y[:-1] < 0) & (y[1:] >= 0))[0]
-        tc = t[up] - y[up] * (t[up + 1] - t[up]) / (y[up + 1] - y[up])
         out["heave_period_ref"] = T_ref
-        if len(tc) >= 2:
-            T = float(np.mean(np.diff(tc[:3])))
+        # heave: the box bottom about its late mean; crossings both ways are half periods
+        yb = np.asarray(g["bottom"])
+        y = yb - float(np.mean(yb[late]))
+        k = np.nonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)[0]
+        tc = t[k] - y[k] * (t[k + 1] - t[k]) / (y[k + 1] - y[k])
+        tc = tc[np.concatenate([[True], np.diff(tc) > 0.1 * T_ref])] if len(tc) else tc  # drop noise
+        if len(tc) >= 3:
+            T = float(2.0 * np.mean(np.diff(tc[:5])))
             out["heave_period"] = T
             out["heave_period_error_rel"] = abs(T / T_ref - 1.0)
         else:

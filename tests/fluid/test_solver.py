@@ -95,3 +95,58 @@ def test_guard_dt_floor():
 def test_bad_option_named():
     with pytest.raises(ValueError, match="'cfl' = 2.0"):
         FluidConfig(cfl=2.0).check()
+
+
+def test_periodic_uniform_flow_stays_uniform():
+    """A fully periodic box moving at U: particles wrap, count and mass kept, flow unchanged."""
+    dx, L = 0.02, 0.4
+    P = new_particles(lattice((0, 0), (L, L), dx, 2), np.zeros((0, 3)))
+    n = P.n_local
+    P.rho[:n] = 1000.0
+    P.m[:n] = 1000.0 * dx * dx
+    P.v[:n, 0] = 0.5
+    cfg = FluidConfig(dim=2, dx=dx, c0=10.0, g=0.0, alpha=0.05, delta=0.1,
+                      periodic=[(0, 0.0, L), (1, 0.0, L)])
+    S = FluidSolver(cfg, P)
+    m0 = P.m[:n].sum()
+    while S.t < 1.0:  # more than one crossing of the box
+        S.step()
+    assert P.n_local == n and abs(P.m[:n].sum() - m0) < 1e-12 * m0
+    assert np.allclose(P.v[:n, 0], 0.5, atol=1e-9) and np.allclose(P.v[:n, 1], 0.0, atol=1e-9)
+    assert np.allclose(P.rho[:n], 1000.0, rtol=1e-9)
+    S.search.build(P)  # wrapped back into the box at each build
+    assert P.x[:n, 0].min() >= 0.0 and P.x[:n, 0].max() < L
+
+
+def test_moving_wall_follows_its_path():
+    from fluid.boundaries import Translation, Walls
+    cfg, P = tank(dx=0.05)
+    n = P.n_local
+    wall = P.kind[:n] == Kind.BOUNDARY
+    P.group[:n][wall] = 0
+    A, w = 0.01, 2.0
+    walls = Walls()
+    walls.add(0, Translation(lambda t: (A * np.sin(w * t), 0, 0), lambda t: (A * w * np.cos(w * t), 0, 0)))
+    S = FluidSolver(cfg, P, walls=walls)
+    for _ in range(50):
+        S.step()
+    n = P.n_local
+    wall = P.kind[:n] == Kind.BOUNDARY
+    assert np.allclose(P.x[:n][wall, 0] - P.x0[:n][wall, 0], A * np.sin(w * S.t), atol=1e-14)
+    assert np.allclose(P.v[:n][wall, 0], A * w * np.cos(w * S.t), atol=1e-14)
+
+
+def test_shepard_filter_keeps_uniform_density_and_smooths_noise():
+    dx, L = 0.02, 0.4
+    P = new_particles(lattice((0, 0), (L, L), dx, 2), np.zeros((0, 3)))
+    n = P.n_local
+    rng = np.random.default_rng(4)
+    P.m[:n] = 1000.0 * dx * dx
+    P.rho[:n] = 1000.0 * (1 + 0.01 * rng.standard_normal(n))
+    cfg = FluidConfig(dim=2, dx=dx, c0=10.0, g=0.0, alpha=0.0, shepard_every=1,
+                      periodic=[(0, 0.0, L), (1, 0.0, L)])
+    S = FluidSolver(cfg, P)
+    s0 = np.std(P.rho[:n])
+    S.step()
+    assert np.std(P.rho[:n]) < 0.5 * s0
+    assert abs(np.mean(P.rho[:n]) - 1000.0) < 1.0

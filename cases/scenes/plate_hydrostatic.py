@@ -1,0 +1,122 @@
+"""plate-hydrostatic: a water column on a clamped elastic plate (validation.md section 3).
+
+Sketch (2D, y up):   |~~~~~~~~~~|  y = Hw = 2 m
+                     |  water   |  side walls: boundary particles
+                     |          |
+                     #==========#  y = 0: aluminium plate, span L = 1 m, h = 0.05 m, both ends
+                     x = 0    x = L    clamped; its top face (normal up) is the contact surface
+Reference (Fourey et al. 2017; Khayyer et al. 2018): static mid-span deflection of the
+plane-strain strip w = q L^4 / (384 D), D = E h^3 / (12 (1 - nu^2)), q = rho g Hw + rho_s g h
+-> -6.86e-5 m. The water starts hydrostatic, the plate undeflected: the plate (mass damping
+``zeta`` of its dry first mode) and the water column settle on the static state.
+Metrics: deflection_error_rel (mean mid-span deflection over the last half of the run),
+load_error_rel (mean total contact force against rho g Hw L), coupling_share, substeps.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from coupling.contact import ContactConfig
+from coupling.coupled import Coupled
+from coupling.transport import make_transport
+from fluid.eos import EOS
+from fluid.geometry import box_walls, lattice
+from fluid.hydrostatic import initialise
+from fluid.solver import FluidSolver
+from structure import BeamSection, Material, Structure, StructureMesh
+
+from ..fluid_model import fluid_config, fluid_params, new_particles
+from ..scene import Param, Scene
+from .floating_box import CoupledModel
+
+
+def plate_deflection_ref(L, Hw, h, E, nu, rho_s, rho=1000.0, g=9.81):
+    D = E * h ** 3 / (12.0 * (1.0 - nu ** 2))
+    q = rho * g * Hw + rho_s * g * h
+    return -q * L ** 4 / (384.0 * D)
+
+
+class PlateHydrostatic(Scene):
+    name = "plate-hydrostatic"
+    summary = "water column on a clamped elastic plate: mid-span deflection vs -6.86e-5 m"
+    params = (
+        Param("L", 1.0, "plate span = water width [m]", lo=0.1),
+        Param("Hw", 2.0, "water height [m]", lo=0.1),
+        Param("h", 0.05, "plate thickness [m]", lo=1e-3),
+        Param("E", 67.5e9, "plate Young's modulus [Pa]", lo=1e3),
+        Param("nu", 0.34, "plate Poisson ratio [-]", lo=0.0, hi=0.49),
+        Param("rho_s", 2700.0, "plate density [kg/m^3]", lo=1.0),
+        Param("n_elements", 10, "beam elements along the span", lo=2, hi=400),
+        Param("rotary_scale", 16.0, "mass scaling of the beam's rotary inertia (the static answer does not "
+              "depend on it; it raises the structure's stable dt)", lo=1.0, hi=1e4),
+        Param("zeta", 0.5, "plate mass damping, fraction of critical of its dry first mode [-]", lo=0.0, hi=5.0),
+        Param("contact_damping", 0.5, "contact damping zeta [-]", lo=0.0, hi=2.0),
+        Param("subcycle", True, "sub-cycle the structure (else its stable dt limits the coupled dt)"),
+        Param("dt_max", 0.0, "cap of the coupled time step [s]; 0: none", lo=0.0),
+        Param("t_end", 0.6, "simulated end time [s]", lo=0.0),
+        Param("output_dt", 0.05, "interval of ParaView frames [s]", lo=0.0),
+        Param("sample_dt", 0.002, "interval of samples [s]", lo=0.0),
+    ) + fluid_params(dx=0.05, c0=30.0, alpha=0.1, delta=0.1)
+    report_values = (0.1, 0.05, 0.025)
+    report_overrides = {"output_dt": 0.0}
+
+    def build(self, cfg):
+        dx, L, Hw = cfg["dx"], cfg["L"], cfg["Hw"]
+        fc = fluid_config(cfg, dim=2)
+        water = lattice((0, 0), (L, Hw), dx, 2)
+        lay = cfg["layers"]
+        walls = box_walls((0, -lay * dx), (L, 1.2 * Hw), dx, 2, lay, sides=[(0, 0), (0, 1)])
+        P = new_particles(water, walls)
+        initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2)
+        fc.domain = ((-0.5 * L, -0.5 * Hw, -1.0), (1.5 * L, 2.0 * Hw, 1.0))
+        solver = FluidSolver(fc, P)
+        ne = cfg["n_elements"]
+        base = StructureMesh.line(ne, L)
+        conn = base.cells["line"]
+        mesh = StructureMesh(base.points, {"line": conn}, dict(base.node_sets), {"wet": conn[:, ::-1].copy()})
+        s = Structure(mesh, name="plate")
+        mat = Material(cfg["E"], cfg["nu"], cfg["rho_s"])
+        sec = BeamSection.rectangle(mat, 1.0, cfg["h"], plane_strain=True, rotary_scale=cfg["rotary_scale"])
+        s.add_beams(sec)
+        s.fix("start")
+        s.fix("end")
+        s.set_gravity([0.0, -fc.g])
+        if cfg["zeta"] > 0:
+            # dry clamped-clamped first mode: (4.73004 / L)^2 sqrt(E' I / (rho A))
+            w1 = (4.73004 / L) ** 2 * math.sqrt(sec.E_eff * sec.I / (cfg["rho_s"] * sec.A))
+            s.add_damping("mass", 2.0 * cfg["zeta"] * w1)
+        s.finalize()
+        dt_max = cfg["dt_max"] if cfg["dt_max"] > 0 else math.inf
+        coupled = Coupled(solver, s, "wet", transport=make_transport(),
+                          contact=ContactConfig(damping=cfg["contact_damping"]),
+                          subcycle=cfg["subcycle"], dt_max=dt_max)
+        mid = ne // 2
+        k_mid = int(np.searchsorted(coupled.nodes, mid))
+
+        def sampler(model):
+            c = model.c
+            return {"gauges.csv": {"w_mid": float(c.interface_positions()[k_mid, 1]),
+                                   "load": float(-c.F.f_nodes[:, 1].sum()),
+                                   "substeps": float(c.S.substeps if c.S is not None else 0)}}
+        return CoupledModel(coupled, sampler, n_elements=ne)
+
+    def metrics(self, model, series, cfg):
+        if "gauges.csv" not in series:
+            return {}
+        g = series["gauges.csv"]
+        t = np.asarray(g["t"])
+        late = t >= 0.5 * t[-1]
+        w_ref = plate_deflection_ref(cfg["L"], cfg["Hw"], cfg["h"], cfg["E"], cfg["nu"], cfg["rho_s"])
+        w = float(np.mean(np.asarray(g["w_mid"])[late]))
+        load_ref = 1000.0 * 9.81 * cfg["Hw"] * cfg["L"]
+        load = float(np.mean(np.asarray(g["load"])[late]))
+        return {"deflection": w, "deflection_ref": w_ref, "deflection_error_rel": abs(w / w_ref - 1.0),
+                "load_error_rel": abs(load / load_ref - 1.0),
+                "substeps": float(np.max(g["substeps"])),
+                "coupling_share": float(series["coupling.csv"]["coupling_share"][-1]),
+                "crossings": float(series["coupling.csv"]["crossings"][-1])}
+
+
+SCENES = [PlateHydrostatic()]

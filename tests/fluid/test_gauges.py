@@ -1,0 +1,46 @@
+"""Gauges on a block of still water: level at the surface, pressure rho g depth."""
+import numpy as np
+
+from cases.fluid_model import new_particles
+from fluid.eos import TAIT
+from fluid.gauges import Gauges, LevelGauge, PressureGauge
+from fluid.geometry import box_walls, lattice
+from fluid.hydrostatic import initialise
+from fluid.solver import FluidConfig, FluidSolver
+
+
+def test_level_and_pressure_gauges_at_rest():
+    dx, H, W = 0.02, 0.4, 0.6
+    P = new_particles(lattice((0, 0), (W, H), dx, 2), box_walls((0, 0), (W, 0.6), dx, 2, 3))
+    cfg = FluidConfig(dim=2, dx=dx, c0=25.0)
+    initialise(P, dx, 1, cfg.g, TAIT, cfg.rho0, cfg.c0, cfg.gamma, 2)
+    gauges = Gauges(pressure=[PressureGauge("p_mid", (W / 2, H / 2, 0.0), radius=2 * cfg.h),
+                              PressureGauge("p_moving", (0, 0, 0), radius=2 * cfg.h,
+                                            path=lambda t: (W / 4, H / 4, 0.0))],
+                    level=[LevelGauge("level", (W / 2, 0.0, 0.0), (0, 1, 0), 0.6),
+                           LevelGauge("dry", (W / 2, 0.5, 0.0), (0, 1, 0), 0.05)],
+                    h=cfg.h, dim=2)
+    S = FluidSolver(cfg, P, gauges=gauges)
+    g = S.sample_gauges()
+    assert abs(g["level"] - H) < 0.5 * dx
+    rho_g = cfg.rho0 * cfg.g
+    assert abs(g["p_mid"] - rho_g * H / 2) < 0.01 * rho_g * H / 2
+    assert abs(g["p_moving"] - rho_g * 3 * H / 4) < 0.01 * rho_g * 3 * H / 4
+    assert np.isnan(g["dry"])  # no liquid on the line: no level
+
+
+def test_gauges_take_no_part_in_sums():
+    """Adding gauges changes nothing in the particle state."""
+    dx = 0.05
+    mk = lambda: new_particles(lattice((0, 0), (0.5, 0.3), dx, 2), box_walls((0, 0), (0.5, 0.5), dx, 2, 3))
+    cfg = FluidConfig(dim=2, dx=dx, c0=20.0)
+    A, B = mk(), mk()
+    for P in (A, B):
+        initialise(P, dx, 1, cfg.g, TAIT, cfg.rho0, cfg.c0, cfg.gamma, 2)
+    s1 = FluidSolver(cfg, A)
+    s2 = FluidSolver(cfg, B, gauges=Gauges(pressure=[PressureGauge("p", (0.25, 0.1, 0), 0.1)], h=cfg.h))
+    for _ in range(20):
+        s1.step()
+        s2.step()
+        s2.sample_gauges()
+    assert np.array_equal(A.x[: A.n_local], B.x[: B.n_local])
