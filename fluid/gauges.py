@@ -104,34 +104,37 @@ class Gauges:
 
     def sample(self, P, search, t: float) -> dict[str, float]:
         out: dict[str, float] = {}
+        xs = search.gather(P.x)
         if self.pressure:
             q = self.points(t)
             for g, qg in zip(self.pressure, q):
-                start, rows = search.query_points(qg[None, :], g.radius, P.x)
+                start, rows = search.query_points(qg[None, :], g.radius, P.x, xs)
                 hg = 0.5 * g.radius
                 val = np.zeros(1)
                 _pressure_average(qg[None, :], start, rows, P.x, P.p, P.m, P.rho, P.kind,
                                   self.kernel_id, hg, sigma(self.kernel_id, self.dim, hg), val)
                 out[g.name] = float(val[0])
         for g in self.level:
-            out[g.name] = self.level_of(g, P, search)
+            out[g.name] = self.level_of(g, P, search, xs)
         return out
 
-    def fill(self, pts: np.ndarray, P, search) -> np.ndarray:
+    def fill(self, pts: np.ndarray, P, search, xs=None) -> np.ndarray:
         h = self.h
-        start, rows = search.query_points(pts, 2.0 * h, P.x)
+        start, rows = search.query_points(pts, 2.0 * h, P.x, xs)
         f = np.zeros(len(pts))
         _fill(np.ascontiguousarray(pts), start, rows, P.x, P.m, P.rho, P.kind, self.kernel_id,
               h, sigma(self.kernel_id, self.dim, h), f)
         return f
 
-    def level_of(self, g: LevelGauge, P, search) -> float:
+    def level_of(self, g: LevelGauge, P, search, xs=None) -> float:
         d = np.asarray(g.direction, dtype=float)
         d = d / np.linalg.norm(d)
         base = np.asarray(g.base, dtype=float)
         ns = max(int(g.length / (0.25 * self.h)) + 1, 2)
         s = np.linspace(0.0, g.length, ns)
-        f = self.fill(base + s[:, None] * d, P, search)
+        if xs is None:
+            xs = search.gather(P.x)
+        f = self.fill(base + s[:, None] * d, P, search, xs)
         above = np.nonzero((f[:-1] >= 0.5) & (f[1:] < 0.5))[0]
         if len(above) == 0:
             return float("nan") if f.max() < 0.5 else float(g.length)
@@ -139,7 +142,7 @@ class Gauges:
         a, b = s[k], s[k + 1]
         for _ in range(30):  # bisection on f(s) = 1/2
             mid = 0.5 * (a + b)
-            fm = self.fill((base + mid * d)[None, :], P, search)[0]
+            fm = self.fill((base + mid * d)[None, :], P, search, xs)[0]
             if fm >= 0.5:
                 a = mid
             else:

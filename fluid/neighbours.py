@@ -47,56 +47,68 @@ def _bin(cid, ncells_total):
 
 
 @njit(cache=True, parallel=True)
-def _count(q, x, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self):
-    """Number of rows of x within sqrt(rc2) of each of the first n_query points of q."""
+def _count(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self):
+    """Number of rows within sqrt(rc2) of each of the first n_query points of q.
+
+    ``xs`` holds the rows' positions in cell order (xs[s] = x[order[s]]), so the candidates of
+    a run of cells are read from contiguous memory.
+    """
     counts = np.zeros(n_query + 1, dtype=np.int64)
     for i in prange(n_query):
-        ix = min(max(int((q[i, 0] - lo[0]) * inv_cell), 0), ncell[0] - 1)
-        iy = min(max(int((q[i, 1] - lo[1]) * inv_cell), 0), ncell[1] - 1)
-        iz = min(max(int((q[i, 2] - lo[2]) * inv_cell), 0), ncell[2] - 1)
+        q0 = q[i, 0]
+        q1 = q[i, 1]
+        q2 = q[i, 2]
+        ix = min(max(int((q0 - lo[0]) * inv_cell), 0), ncell[0] - 1)
+        iy = min(max(int((q1 - lo[1]) * inv_cell), 0), ncell[1] - 1)
+        iz = min(max(int((q2 - lo[2]) * inv_cell), 0), ncell[2] - 1)
         k = 0
         for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
             for cy in range(max(iy - reach, 0), min(iy + reach + 1, ncell[1])):
                 row = (cz * ncell[1] + cy) * ncell[0]
-                c0 = row + max(ix - reach, 0)
-                c1 = row + min(ix + reach + 1, ncell[0])
-                for s in range(start[c0], start[c1]):
-                    j = order[s]
-                    if exclude_self and j == i:
-                        continue
-                    d0 = q[i, 0] - x[j, 0]
-                    d1 = q[i, 1] - x[j, 1]
-                    d2 = q[i, 2] - x[j, 2]
+                for s in range(start[row + max(ix - reach, 0)], start[row + min(ix + reach + 1, ncell[0])]):
+                    d0 = q0 - xs[s, 0]
+                    d1 = q1 - xs[s, 1]
+                    d2 = q2 - xs[s, 2]
                     if d0 * d0 + d1 * d1 + d2 * d2 < rc2:
-                        k += 1
+                        if not (exclude_self and order[s] == i):
+                            k += 1
         counts[i + 1] = k
     return counts
 
 
 @njit(cache=True, parallel=True)
-def _fill(q, x, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self,
+def _fill(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self,
           nbr_start, nbr):
     """The rows counted by _count, in cell order, into nbr[nbr_start[i]:nbr_start[i+1]]."""
     for i in prange(n_query):
-        ix = min(max(int((q[i, 0] - lo[0]) * inv_cell), 0), ncell[0] - 1)
-        iy = min(max(int((q[i, 1] - lo[1]) * inv_cell), 0), ncell[1] - 1)
-        iz = min(max(int((q[i, 2] - lo[2]) * inv_cell), 0), ncell[2] - 1)
+        q0 = q[i, 0]
+        q1 = q[i, 1]
+        q2 = q[i, 2]
+        ix = min(max(int((q0 - lo[0]) * inv_cell), 0), ncell[0] - 1)
+        iy = min(max(int((q1 - lo[1]) * inv_cell), 0), ncell[1] - 1)
+        iz = min(max(int((q2 - lo[2]) * inv_cell), 0), ncell[2] - 1)
         k = nbr_start[i]
         for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
             for cy in range(max(iy - reach, 0), min(iy + reach + 1, ncell[1])):
                 row = (cz * ncell[1] + cy) * ncell[0]
-                c0 = row + max(ix - reach, 0)
-                c1 = row + min(ix + reach + 1, ncell[0])
-                for s in range(start[c0], start[c1]):
-                    j = order[s]
-                    if exclude_self and j == i:
-                        continue
-                    d0 = q[i, 0] - x[j, 0]
-                    d1 = q[i, 1] - x[j, 1]
-                    d2 = q[i, 2] - x[j, 2]
+                for s in range(start[row + max(ix - reach, 0)], start[row + min(ix + reach + 1, ncell[0])]):
+                    d0 = q0 - xs[s, 0]
+                    d1 = q1 - xs[s, 1]
+                    d2 = q2 - xs[s, 2]
                     if d0 * d0 + d1 * d1 + d2 * d2 < rc2:
-                        nbr[k] = j
-                        k += 1
+                        j = order[s]
+                        if not (exclude_self and j == i):
+                            nbr[k] = j
+                            k += 1
+
+
+@njit(cache=True, parallel=True)
+def _gather_rows(x, order, xs):
+    for s in prange(order.shape[0]):
+        j = order[s]
+        xs[s, 0] = x[j, 0]
+        xs[s, 1] = x[j, 1]
+        xs[s, 2] = x[j, 2]
 
 
 @njit(cache=True)
@@ -212,10 +224,12 @@ class NeighbourSearch:
         start, order = _bin(cid, int(np.prod(ncell)))
         reach = int(np.ceil(self.rc / cell - 1e-12))
         rc2 = self.rc * self.rc
-        counts = _count(P.x, P.x, n, lo, inv_cell, ncell, start, order, rc2, reach, True)
+        xs = np.empty((nt, 3))
+        _gather_rows(P.x, order, xs)
+        counts = _count(P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach, True)
         np.cumsum(counts, out=counts)
         nbr = np.empty(counts[-1], dtype=np.int32)
-        _fill(P.x, P.x, n, lo, inv_cell, ncell, start, order, rc2, reach, True, counts, nbr)
+        _fill(P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach, True, counts, nbr)
         self.nbr_start, self.nbr = counts, nbr
         self.grid = (lo, inv_cell, ncell, cell, start, order)
         self.x_build = P.x[:n].copy()
@@ -263,20 +277,30 @@ class NeighbourSearch:
                 refresh_ghosts_1d(a, P.n_local, P.ghost_src)
 
     # -- queries --------------------------------------------------------------------------
-    def query_points(self, q: np.ndarray, radius: float, x: np.ndarray):
+    def gather(self, x: np.ndarray) -> np.ndarray:
+        """Current positions of the rows in the last build's cell order (for query_points)."""
+        order = self.grid[5]
+        xs = np.empty((order.shape[0], 3))
+        _gather_rows(x, order, xs)
+        return xs
+
+    def query_points(self, q: np.ndarray, radius: float, x: np.ndarray, xs=None):
         """CSR (start, rows) of the rows of x within ``radius`` of each point q (n, 3).
 
         Uses the grid of the last build; rows have moved less than skin/2 since, so the cells
-        searched cover radius + skin/2.
+        searched cover radius + skin/2. Pass ``xs = gather(x)`` when querying many times
+        between two steps.
         """
         lo, inv_cell, ncell, cell, start, order = self.grid
         reach = int(np.ceil((radius + 0.5 * self.skin) / cell - 1e-12))
         q = np.ascontiguousarray(q, dtype=np.float64).reshape(-1, 3)
         r2 = radius * radius
-        counts = _count(q, x, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False)
+        if xs is None:
+            xs = self.gather(x)
+        counts = _count(q, xs, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False)
         np.cumsum(counts, out=counts)
         rows = np.empty(counts[-1], dtype=np.int64)
-        _fill(q, x, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False, counts, rows)
+        _fill(q, xs, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False, counts, rows)
         return counts, rows
 
 

@@ -100,7 +100,7 @@ class FluidSolver:
         self.h = cfg.h
         self.s = sigma(self.kernel_id, cfg.dim, self.h)
         self.g = cfg.gvec
-        self.search = NeighbourSearch(SUPPORT * self.h, cfg.skin * self.h, cfg.periodic)
+        self.search = self._make_search()
         self.allreduce_min = allreduce_min or (lambda value: value)
         #: callables hook(solver) run after every momentum stage (stage 4): they may add
         #: accelerations to P.a[:n_local] at the new positions (contact forces of a coupling)
@@ -125,6 +125,10 @@ class FluidSolver:
         self.dt = self._next_dt()
         self.dt_first = self.dt
 
+    def _make_search(self) -> NeighbourSearch:
+        """The neighbour search (a distributed solver returns one that also exchanges halos)."""
+        return NeighbourSearch(SUPPORT * self.h, self.cfg.skin * self.h, self.cfg.periodic)
+
     # -- pieces of a step -------------------------------------------------------------------
     def _alloc_scratch(self) -> None:
         cap = self.P.capacity
@@ -142,7 +146,7 @@ class FluidSolver:
     def _continuity(self) -> None:
         """Stage 3's rates: D rho/Dt (and XSPH) at the current positions and velocities."""
         cfg, P, S = self.cfg, self.P, self.search
-        if P.n_ghost:
+        if P.n_ghost or S.collective:
             S.refresh(P, positions=True, arrays=("v", "rho"))
         forces.continuity(P.x, P.v, P.rho, P.m, P.kind, P.n_local, S.nbr_start, S.nbr,
                           self.kernel_id, self.h, self.s, cfg.xsph, cfg.delta, cfg.c0, cfg.rho0,
@@ -151,7 +155,7 @@ class FluidSolver:
     def _momentum(self) -> None:
         """Stage 4: EOS on every row, then Dv/Dt of the fluid rows."""
         cfg, P, S = self.cfg, self.P, self.search
-        if P.n_ghost:
+        if P.n_ghost or S.collective:
             S.refresh(P, positions=False, arrays=("rho",))
         eos.pressure(P.rho, P.p, P.c, P.n, self.eos_id, cfg.rho0, cfg.c0, cfg.gamma, cfg.p0, cfg.p_min)
         forces.momentum(P.x, P.v, P.rho, P.p, P.c, P.m, P.kind, P.n_local, P.n, S.nbr_start, S.nbr,
@@ -255,7 +259,7 @@ class FluidSolver:
     def update_pressure(self) -> None:
         """p, c from the current rho (for sampling and output), ghosts refreshed."""
         cfg, P = self.cfg, self.P
-        if P.n_ghost:
+        if P.n_ghost or S.collective:
             self.search.refresh(P, positions=True, arrays=("rho", "v"))
         eos.pressure(P.rho, P.p, P.c, P.n, self.eos_id, cfg.rho0, cfg.c0, cfg.gamma, cfg.p0, cfg.p_min)
 
