@@ -35,11 +35,12 @@ FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 @njit(cache=True, parallel=True, fastmath=FAST)
 def continuity(x, v, rho, m, kind, n_local, nbr_start, nbr, kernel_id, h, s,
-               eps_xsph, delta, c0, rho0, g, drho, dx_xsph, pair_F):
+               eps_xsph, delta, c0, rho0, g, drho, dx_xsph, pair_F, pair_j, n_int):
     """D rho/Dt (eq. 1, plus delta-SPH) of rows [0, n_local), and the XSPH correction (eq. 4).
 
-    Stores F_ij (grad_i W_ij = F_ij x_ij; 0 outside the support) per list entry in pair_F for
-    the momentum stage at the same positions.
+    Also compacts the list for the momentum stage at the same positions: the n_int[i] pairs
+    within the support go to pair_j/pair_F[nbr_start[i]:nbr_start[i] + n_int[i]] with
+    F_ij (grad_i W_ij = F_ij x_ij), so that stage loops over interacting pairs only.
     """
     inv_h = 1.0 / h
     eta2 = 0.01 * h * h
@@ -59,6 +60,7 @@ def continuity(x, v, rho, m, kind, n_local, nbr_start, nbr, kernel_id, h, s,
         xs0 = 0.0
         xs1 = 0.0
         xs2 = 0.0
+        kk = nbr_start[i]
         for k in range(nbr_start[i], nbr_start[i + 1]):
             j = nbr[k]
             d0 = xi0 - x[j, 0]
@@ -66,12 +68,13 @@ def continuity(x, v, rho, m, kind, n_local, nbr_start, nbr, kernel_id, h, s,
             d2 = xi2 - x[j, 2]
             r2 = d0 * d0 + d1 * d1 + d2 * d2
             if r2 * inv_h * inv_h >= 4.0:
-                pair_F[k] = 0.0
                 continue
             r = math.sqrt(r2)
             q = r * inv_h
             F = dw_dq(kernel_id, q, s) * inv_h / (r + 1e-300)  # grad_i W_ij = F x_ij
-            pair_F[k] = F
+            pair_F[kk] = F
+            pair_j[kk] = j
+            kk += 1
             u0 = vi0 - v[j, 0]
             u1 = vi1 - v[j, 1]
             u2 = vi2 - v[j, 2]
@@ -88,6 +91,7 @@ def continuity(x, v, rho, m, kind, n_local, nbr_start, nbr, kernel_id, h, s,
                     xs1 -= wij * u1
                     xs2 -= wij * u2
         drho[i] = dr
+        n_int[i] = kk - nbr_start[i]
         if use_xsph:
             dx_xsph[i, 0] = eps_xsph * xs0
             dx_xsph[i, 1] = eps_xsph * xs1
@@ -95,11 +99,11 @@ def continuity(x, v, rho, m, kind, n_local, nbr_start, nbr, kernel_id, h, s,
 
 
 @njit(cache=True, parallel=True, fastmath=FAST)
-def momentum(x, v, rho, p, c, m, kind, n_local, n_rows, nbr_start, nbr, pair_F, h,
+def momentum(x, v, rho, p, c, m, kind, n_local, n_rows, nbr_start, pair_j, n_int, pair_F, h,
              alpha, beta, varphi2, g, a, limits, pr):
     """Dv/Dt (eq. 2 with eq. 3 and gravity) of the fluid rows in [0, n_local).
 
-    Uses the F_ij that the continuity stage stored at the same positions; ``pr`` is scratch
+    Uses the compacted pairs and F_ij that the continuity stage stored at the same positions; ``pr`` is scratch
     for p/rho^2 of all n_rows rows. ``limits[i, :]`` receives (c_i + |v_i|, |a_i|,
     max_j |phi_ij|) for the time step.
     """
@@ -128,11 +132,9 @@ def momentum(x, v, rho, p, c, m, kind, n_local, n_rows, nbr_start, nbr, pair_F, 
         ay = 0.0
         az = 0.0
         phimax = 0.0
-        for k in range(nbr_start[i], nbr_start[i + 1]):
+        for k in range(nbr_start[i], nbr_start[i] + n_int[i]):
             F = pair_F[k]
-            if F == 0.0:
-                continue
-            j = nbr[k]
+            j = pair_j[k]
             d0 = xi0 - x[j, 0]
             d1 = xi1 - x[j, 1]
             d2 = xi2 - x[j, 2]

@@ -118,6 +118,8 @@ class FluidSolver:
             self.hi = np.full(3, np.inf)
         self._last_good = None
         self._pair_F = np.zeros(0)
+        self._pair_j = np.zeros(0, dtype=np.int32)
+        self._n_int = np.zeros(0, dtype=np.int64)
         self._rebuild()
         self.walls.move(self.P, self.t)
         self._continuity()  # the XSPH correction of the first drift
@@ -142,24 +144,27 @@ class FluidSolver:
         self._alloc_scratch()
         if self._pair_F.shape[0] < self.search.nbr.shape[0]:
             self._pair_F = np.zeros(int(1.2 * self.search.nbr.shape[0]) + 16)
+            self._pair_j = np.zeros(self._pair_F.shape[0], dtype=np.int32)
+        if self._n_int.shape[0] < self.P.capacity:
+            self._n_int = np.zeros(self.P.capacity, dtype=np.int64)
 
     def _continuity(self) -> None:
         """Stage 3's rates: D rho/Dt (and XSPH) at the current positions and velocities."""
         cfg, P, S = self.cfg, self.P, self.search
-        if P.n_ghost or S.collective:
+        if P.n_ghost or getattr(S, "collective", False):
             S.refresh(P, positions=True, arrays=("v", "rho"))
         forces.continuity(P.x, P.v, P.rho, P.m, P.kind, P.n_local, S.nbr_start, S.nbr,
                           self.kernel_id, self.h, self.s, cfg.xsph, cfg.delta, cfg.c0, cfg.rho0,
-                          self.g, P.drho, self._dx_xsph, self._pair_F)
+                          self.g, P.drho, self._dx_xsph, self._pair_F, self._pair_j, self._n_int)
 
     def _momentum(self) -> None:
         """Stage 4: EOS on every row, then Dv/Dt of the fluid rows."""
         cfg, P, S = self.cfg, self.P, self.search
-        if P.n_ghost or S.collective:
+        if P.n_ghost or getattr(S, "collective", False):
             S.refresh(P, positions=False, arrays=("rho",))
         eos.pressure(P.rho, P.p, P.c, P.n, self.eos_id, cfg.rho0, cfg.c0, cfg.gamma, cfg.p0, cfg.p_min)
-        forces.momentum(P.x, P.v, P.rho, P.p, P.c, P.m, P.kind, P.n_local, P.n, S.nbr_start, S.nbr,
-                        self._pair_F, self.h, cfg.alpha, cfg.beta, (cfg.varphi * self.h) ** 2,
+        forces.momentum(P.x, P.v, P.rho, P.p, P.c, P.m, P.kind, P.n_local, P.n, S.nbr_start,
+                        self._pair_j, self._n_int, self._pair_F, self.h, cfg.alpha, cfg.beta, (cfg.varphi * self.h) ** 2,
                         self.g, P.a, self._limits, self._tmp)
 
     def add_force_hook(self, hook) -> None:
@@ -259,7 +264,7 @@ class FluidSolver:
     def update_pressure(self) -> None:
         """p, c from the current rho (for sampling and output), ghosts refreshed."""
         cfg, P = self.cfg, self.P
-        if P.n_ghost or S.collective:
+        if P.n_ghost or getattr(self.search, "collective", False):
             self.search.refresh(P, positions=True, arrays=("rho", "v"))
         eos.pressure(P.rho, P.p, P.c, P.n, self.eos_id, cfg.rho0, cfg.c0, cfg.gamma, cfg.p0, cfg.p_min)
 
