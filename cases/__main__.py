@@ -86,5 +86,21 @@ def main(argv=None) -> int:
     return 1
 
 
+def main_mpi(argv=None) -> int:
+    """main() under mpiexec: a rank that raises aborts every rank with its message (no hang);
+    ranks other than 0 print nothing to stdout."""
+    import os
+    if not any(int(os.environ.get(k, "1") or 1) > 1 for k in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE")):
+        return main(argv)
+    from mpi4py import MPI
+    if MPI.COMM_WORLD.size == 1:
+        return main(argv)
+    from fluid.parallel import abort_on_error
+    if MPI.COMM_WORLD.rank > 0:
+        sys.stdout = open(os.devnull, "w")
+    with abort_on_error(MPI.COMM_WORLD):
+        return main(argv)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main_mpi())

@@ -2,6 +2,8 @@
 and a Model that wraps a FluidSolver (step, samples, ParaView frames, restart state)."""
 from __future__ import annotations
 
+import contextlib
+import functools
 import math
 
 import numpy as np
@@ -41,13 +43,43 @@ def fluid_config(cfg: dict, dim: int, **extra) -> FluidConfig:
 
 
 class FluidModel:
-    """A Model (cases.scene) around one FluidSolver."""
+    """A Model (cases.scene) around one FluidSolver.
+
+    Under ``mpiexec -n N`` (N > 1) the solver is replaced by its distributed twin over all N
+    ranks (fluid/parallel.py; ``comm`` picks other ranks, ``comm=False`` keeps it serial).
+    A scene's own ``sample`` (written for one process) then runs on rank 0 over a gathered
+    copy of every particle; frames are gathered on rank 0.
+    """
 
     n_elements = 0
     ranks = 1
 
-    def __init__(self, solver: FluidSolver):
-        self.solver = solver
+    def __init__(self, solver: FluidSolver, comm=None):
+        self.solver = _distribute(solver, comm)
+        self.ranks = getattr(self.solver, "ranks", 1)
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        if "sample" in cls.__dict__:
+            cls.sample = _on_rank0(cls.__dict__["sample"])
+
+    @contextlib.contextmanager
+    def root_view(self):
+        """Collective: yields True where scene code may read the whole model (serial: always;
+        distributed: rank 0, with ``self.solver`` a serial view of the gathered particles)."""
+        S = self.solver
+        if not getattr(S, "distributed", False) or getattr(self, "_in_view", False):
+            yield True
+            return
+        with S.serial_view() as shadow:
+            if shadow is None:
+                yield False
+                return
+            self.solver, self._in_view = shadow, True
+            try:
+                yield True
+            finally:
+                self.solver, self._in_view = S, False
 
     t = property(lambda self: self.solver.t)
     steps = property(lambda self: self.solver.steps)
@@ -64,6 +96,17 @@ class FluidModel:
     def frames(self) -> list[Frame]:
         S = self.solver
         S.update_pressure()
+        if getattr(S, "distributed", False):  # gathered on rank 0, gid order
+            G = S.gather_fields(("x", "v", "p", "rho", "kind", "gid"))
+            if G is None:
+                return []
+            data = {"velocity": G["v"], "pressure": G["p"], "density": G["rho"],
+                    "kind": G["kind"].astype(np.int32), "gid": G["gid"].astype(np.int64)}
+            out = [Frame("particles", G["x"], data)]
+            if S.gauges is not None and S.gauges.pressure:
+                q = S.gauges.points(S.t)
+                out.append(Frame("gauges", q, {"kind": np.full(len(q), int(Kind.GAUGE), np.int32)}))
+            return out
         P = S.P
         n = P.n_local
         data = {"velocity": P.v[:n].copy(), "pressure": P.p[:n].copy(), "density": P.rho[:n].copy(),
@@ -82,6 +125,30 @@ class FluidModel:
 
     def last_good_state(self):
         return self.solver.last_good_state()
+
+
+def _distribute(solver, comm):
+    """The solver itself, or its distributed twin over comm (default: all ranks of mpiexec)."""
+    if comm is False or getattr(solver, "distributed", False):
+        return solver
+    if comm is None:
+        from fluid.parallel import default_comm
+        comm = default_comm()
+        if comm is None:
+            return solver
+    from fluid.parallel import ParallelSolver
+    return ParallelSolver.from_serial(solver, comm)
+
+
+def _on_rank0(sample):
+    """A scene's sample() for one process, run on rank 0 over the gathered particles."""
+    @functools.wraps(sample)
+    def wrapper(self):
+        if not getattr(self.solver, "distributed", False) or getattr(self, "_in_view", False):
+            return sample(self)
+        with self.root_view() as root:
+            return sample(self) if root else {}
+    return wrapper
 
 
 def new_particles(fluid_pts: np.ndarray, wall_pts: np.ndarray, xsph: bool = False, wall_groups=None):

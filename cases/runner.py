@@ -106,7 +106,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     t_end = cfg["t_end"]
     max_steps = cfg["max_steps"]
     eps = 1e-9 * max(t_end, 1e-30)
-    progress = Progress(t_end, 0.0 if quiet else cfg["progress_s"])
+    progress = Progress(t_end, 0.0 if quiet or not root else cfg["progress_s"])
 
     def sample():
         for name, row in model.sample().items():
@@ -152,22 +152,29 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         if type(exc).__name__ != "StabilityError":
             raise
         status, message = "unstable", str(exc)
-        if hasattr(model, "last_good_state") and root:
-            st = {"m_" + k: v for k, v in model.last_good_state().items()}
-            output.save_npz(out / "last_good.npz", st)
+        if hasattr(model, "last_good_state"):
+            st = {"m_" + k: v for k, v in model.last_good_state().items()}  # collective with ranks
+            if root:
+                output.save_npz(out / "last_good.npz", st)
             message += f"; last good state written to {out / 'last_good.npz'}"
     progress.update(model, force=True)
     progress.done()
-    if not _frame_written_at(pvd, model.t):
+    if not _from_root(_frame_written_at(pvd, model.t)):
         frames()  # the last state, also of an unstable run
-    if status == "completed" and not _sampled_at(series, model.t):
+    if status == "completed" and not _from_root(_sampled_at(series, model.t)):
         sample()
     for s in series.values():
         s.close()
     arrays = {n: s.arrays() for n, s in series.items()}
     metrics = {}
     if status == "completed":
-        metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()}
+        view = getattr(model, "root_view", None)
+        if view is None:
+            metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()}
+        else:  # a distributed model: the scene's metrics on rank 0, which holds the series
+            with view() as whole:
+                metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()} if whole else {}
+            metrics = _from_root(metrics)
     wall = time.perf_counter() - t_wall0
     summary = {
         "scene": scene.name,
@@ -187,6 +194,17 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     if status != "completed":
         raise RunFailed(message)
     return summary
+
+
+def _from_root(value):
+    """Rank 0's value on every rank (MPI running with several ranks), else the value."""
+    try:
+        from mpi4py import MPI
+    except ImportError:  # pragma: no cover
+        return value
+    if not MPI.Is_initialized() or MPI.COMM_WORLD.size == 1:
+        return value
+    return MPI.COMM_WORLD.bcast(value, root=0)
 
 
 def _next(prev: float, interval: float, t: float) -> float:

@@ -38,6 +38,13 @@ Tied contact (paper section 2.2, "virtual spring elements"): particles within ``
 of a face at t = 0 keep their face coordinate s0 and offset d0 and are pulled to the point
 q(s0) + d0 n by springs of the same stiffness m_i omega_c^2 (and damping).
 
+Convex corners and free ends (2D): a particle whose projection falls beyond the end node a of
+face f (s < 0) and also beyond the face g that ends at a (s_g >= 1), or beyond a free end
+(no such g), is in the vertex region of a: it gets the same penalty with d = |p - x_a| along
+(p - x_a) / |p - x_a| (one-sided faces: only on the wet side, (p - x_a).(n_f + n_g) > 0); the
+reaction goes to node a and is central, so force and moment stay conserved. Without it a
+particle can slip round the corner of a box into the body.
+
 Search: a uniform grid of face bounding boxes (inflated by h_c), rebuilt every coupling
 step: each particle looks only at the faces registered in its own cell; O(N + faces).
 """
@@ -183,11 +190,13 @@ def _project2(p0, p1, xa, xb):
 
 @njit(cache=True)
 def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, zeta_w,
-               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats):
+               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, prev, nxt):
     """Penalty node-to-segment contact (module docstring) for rows r0 <= i < r1 (fluid
     kind only). Adds F_i / m_i to a_out[i] and -F_i to f_nodes (3 components, z = 0).
     stats: [0] contacts, [1] max delta / h_c, [2] particles behind a one-sided face,
-    [3] sum of |F| [N]. Returns nothing; w2 = omega_c^2, zeta_w = 2 zeta omega_c."""
+    [3] sum of |F| [N]. Returns nothing; w2 = omega_c^2, zeta_w = 2 zeta omega_c.
+    prev[f] / nxt[f]: the face ending at faces[f, 0] / starting at faces[f, 1] (-1: free end);
+    vertex contacts (module docstring) add to stats[0] and stats[3] in _vertex_2d."""
     ncont = 0
     dmax = 0.0
     behind = 0
@@ -205,7 +214,14 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             a = faces[f, 0]
             b = faces[f, 1]
             s, d, nx, ny, L = _project2(x[i, 0], x[i, 1], xn[a], xn[b])
-            if s < 0.0 or s >= 1.0:
+            if s < 0.0:
+                _vertex_2d(i, f, a, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2, zeta_w,
+                           a_out, f_nodes, stats)
+                continue
+            if s >= 1.0:
+                if nxt[f] < 0:   # free end b: its vertex region
+                    _vertex_2d(i, f, b, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2, zeta_w,
+                               a_out, f_nodes, stats)
                 continue
             sgn = 1.0
             if two_sided[f]:
@@ -250,6 +266,46 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
     stats[1] = max(stats[1], dmax)
     stats[2] += behind
     stats[3] += fsum
+
+@njit(cache=True)
+def _vertex_2d(i, f, a, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2, zeta_w,
+               a_out, f_nodes, stats):
+    """Penalty against node a in its vertex region (module docstring). Called for face f with
+    the particle beyond its node a (a = faces[f, 0], or a free end faces[f, 1])."""
+    g = prev[f] if a == faces[f, 0] else -1
+    mx = 0.0
+    my = 0.0
+    if g >= 0:
+        sg, dg, gx, gy, Lg = _project2(x[i, 0], x[i, 1], xn[faces[g, 0]], xn[faces[g, 1]])
+        if sg < 1.0:
+            return          # face g holds it (or it is not in this vertex region)
+        mx = nx + gx
+        my = ny + gy
+    else:
+        mx = nx
+        my = ny
+    rx = x[i, 0] - xn[a, 0]
+    ry = x[i, 1] - xn[a, 1]
+    r = math.sqrt(rx * rx + ry * ry)
+    if r >= hc or r <= 1e-12 * hc:
+        return
+    if not two_sided[f] and rx * mx + ry * my <= 0.0:
+        return
+    ux = rx / r
+    uy = ry / r
+    vr = (v[i, 0] - vn[a, 0]) * ux + (v[i, 1] - vn[a, 1]) * uy
+    acc = w2 * (hc - r) - zeta_w * vr
+    if acc <= 0.0:
+        return
+    a_out[i, 0] += acc * ux
+    a_out[i, 1] += acc * uy
+    F = m[i] * acc
+    f_nodes[a, 0] -= F * ux
+    f_nodes[a, 1] -= F * uy
+    stats[0] += 1
+    stats[3] += abs(F)
+    if (hc - r) / hc > stats[1]:
+        stats[1] = (hc - r) / hc
 
 
 @njit(cache=True)
@@ -439,6 +495,16 @@ class Contact:
         n_nodes = int(self.faces.max()) + 1 if nf else 0
         self.node_mass = np.full(n_nodes, np.inf) if node_mass is None else np.asarray(node_mass, dtype=float)
         self.grid = FaceGrid(self.faces, self.hc + 1e-12)
+        # face neighbours along 2D chains (vertex regions): prev[f] ends where f starts
+        self.prev = np.full(nf, -1, dtype=np.int64)
+        self.nxt = np.full(nf, -1, dtype=np.int64)
+        if dim == 2 and nf:
+            start_of = {int(a): f for f, a in enumerate(self.faces[:, 0])}
+            for f, b in enumerate(self.faces[:, 1]):
+                g = start_of.get(int(b), -1)
+                if g >= 0:
+                    self.nxt[f] = g
+                    self.prev[g] = f
         self.stats = np.zeros(4)
         self.ties = None
         self.crossings = 0
@@ -490,9 +556,14 @@ class Contact:
         self.grid.build(xn3, self.dim)
         g = self.grid
         self.stats[:] = 0.0
-        kern = penalty_2d if self.dim == 2 else penalty_3d
-        kern(P.x, P.v, P.m, P.kind, r0, r1, xn3, vn3, self.faces, self.two_sided, self.hc, self.depth,
-             self.w2, self.zeta_w, g.lo, g.inv_cell, g.ncell, g.start, g.items, a_out, f_nodes, self.stats)
+        if self.dim == 2:
+            penalty_2d(P.x, P.v, P.m, P.kind, r0, r1, xn3, vn3, self.faces, self.two_sided, self.hc, self.depth,
+                       self.w2, self.zeta_w, g.lo, g.inv_cell, g.ncell, g.start, g.items, a_out, f_nodes,
+                       self.stats, self.prev, self.nxt)
+        else:
+            penalty_3d(P.x, P.v, P.m, P.kind, r0, r1, xn3, vn3, self.faces, self.two_sided, self.hc, self.depth,
+                       self.w2, self.zeta_w, g.lo, g.inv_cell, g.ncell, g.start, g.items, a_out, f_nodes,
+                       self.stats)
         if self.ties is not None and len(self.ties[0]):
             self.row_of_gid[:] = -1
             self.row_of_gid[P.gid[:n]] = np.arange(n)

@@ -186,9 +186,9 @@ class Coupled:
             self.pf.initialize()
             cfg = fluid_solver.cfg
             self.contact = Contact(self.faces, self.dim, cfg.dx, cfg.h, cfg.c0, contact, flags,
-                                   self.pf.read_data("Mass"))
+                                   self.pf.initial_data("Mass"))
             self.F = FluidSide(fluid_solver, self.contact, tr, self.n_if,
-                               self.pf.read_data("Position"), self.pf.read_data("Velocity"))
+                               self.pf.initial_data("Position"), self.pf.initial_data("Velocity"))
             self.pf.write_data("Force", self.F.f_nodes)
             self.pf.initial_forces()
         else:

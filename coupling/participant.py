@@ -52,7 +52,14 @@ class Participant:
         self._send_or_recv_motion(m, self.name == "Structure")
         self.mass = m[0, :, 0].copy()
         self._exchange_motion(self.name == "Structure")
+        self._fresh_motion = False  # the initial motion is read now; each window brings new
         self.initialized = True
+
+    def initial_data(self, name: str) -> np.ndarray:
+        """Fluid: the Position/Velocity/Mass exchanged by initialize()."""
+        if name == "Mass":
+            return self.mass
+        return self._motion[0 if name == "Position" else 1]
 
     def finalize(self) -> None:
         self.initialized = False

@@ -15,7 +15,9 @@ O(N) data on rank 0, once per (re)decomposition, not per step; docs/parallel.md 
 the histogram median a much larger run would use instead.
 
 Rebalancing (``needs_rebalance``): imbalance = max_r n_r / mean_r n_r - 1 over the local
-particle counts; when it passes ``threshold`` (default 0.1 = 10 %), the cuts are recomputed.
+loads (particle counts, or weighted counts: parallel.py weighs a wall particle, which has no
+momentum stage, less than a fluid particle); when it passes ``threshold`` (default 0.1 = 10 %),
+the cuts are recomputed.
 """
 from __future__ import annotations
 
@@ -67,9 +69,11 @@ class Decomposition:
         self._set_boxes()
 
     # -- construction -----------------------------------------------------------------------
-    def compute(self, x: np.ndarray) -> "Decomposition":
-        """Cuts from all particle positions x (N, 3) (on one process; see :meth:`compute_mpi`)."""
+    def compute(self, x: np.ndarray, weights=None) -> "Decomposition":
+        """Cuts from all particle positions x (N, 3) (on one process; see :meth:`compute_mpi`),
+        splitting the sum of ``weights`` (default 1 per particle: the count)."""
         x = np.asarray(x, dtype=np.float64).reshape(-1, 3)
+        wts = np.ones(x.shape[0]) if weights is None else np.asarray(weights, dtype=float)
         if self.nranks == 1:
             self._set_boxes()
             return self
@@ -84,7 +88,8 @@ class Decomposition:
             a = glob_axis if self.method == "slabs" else self._longest(x[idx])
             c = x[idx, a]
             order = np.argsort(c, kind="stable")
-            k = int(round(len(idx) * nl / nr))
+            cw = np.cumsum(wts[idx][order])
+            k = int(np.searchsorted(cw, cw[-1] * nl / nr)) + 1 if len(idx) else 0
             if len(idx) == 0:
                 cut = 0.0
             elif k <= 0:
@@ -109,15 +114,18 @@ class Decomposition:
         self._set_boxes()
         return self
 
-    def compute_mpi(self, comm, x_local: np.ndarray) -> "Decomposition":
-        """Collective: gather the local positions on rank 0, cut there, broadcast the tree."""
+    def compute_mpi(self, comm, x_local: np.ndarray, w_local=None) -> "Decomposition":
+        """Collective: gather the local positions (and weights) on rank 0, cut there, broadcast."""
         x_local = np.ascontiguousarray(x_local, dtype=np.float64).reshape(-1, 3)
+        w_local = np.ones(x_local.shape[0]) if w_local is None else np.ascontiguousarray(w_local, dtype=float)
         counts = np.array(comm.allgather(x_local.shape[0]), dtype=np.int64)
         root = comm.rank == 0
         xs = np.empty((int(counts.sum()), 3)) if root else None
+        ws = np.empty(int(counts.sum())) if root else None
         comm.Gatherv(x_local, [xs, counts * 3] if root else None, root=0)
+        comm.Gatherv(w_local, [ws, counts] if root else None, root=0)
         if root:
-            self.compute(xs)
+            self.compute(xs, ws)
         tree = comm.bcast((self.axis, self.cut, self.left, self.right) if root else None, root=0)
         self.axis, self.cut, self.left, self.right = tree
         self._set_boxes()

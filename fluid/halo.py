@@ -129,15 +129,16 @@ def exchange(comm, send: dict, recv_counts: dict, width: int, tag: int):
     return reqs, out
 
 
-def migrate(comm, P, decomp) -> int:
+def migrate(comm, P, decomp, owner=None) -> int:
     """Send every local row that decomp assigns to another rank to that rank (collective).
 
-    All arrays of P travel (gid included); ghosts are dropped. Returns the number of rows this
-    rank sent away."""
+    All arrays of P travel (gid included); ghosts are dropped. ``owner`` (optional) is the
+    owner of each local row (from wrapped positions). Returns the number of rows sent away."""
     from mpi4py import MPI
     n = P.n_local
     P.n_ghost = 0
-    owner = decomp.owner(P.x, n)
+    if owner is None:
+        owner = decomp.owner(P.x, n)
     me, size = comm.rank, comm.size
     leave = owner != me
     n_out = int(leave.sum())

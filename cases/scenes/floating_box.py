@@ -11,9 +11,25 @@ heave natural period T_n = 2 pi sqrt((d + pi B / 8) / g).
 The tank walls are boundary particles; the box is a rigid body of the structure whose hull
 (face set 'hull', outward normals) is the contact surface. The water starts hydrostatic
 below a flat surface at y = H (the box supported at its initial draft d0).
-Metrics: draft_error_rel (mean of the last half of the run, water level measured away from
-the box), heave_period_error_rel (mean spacing of the first up-crossings of the heave
-about the final draft), coupling_share (wall time share of contact + exchange).
+
+Absorbing ends (chosen): the heave radiates waves (group speed g / (2 omega) ~ 0.56 m/s at
+T_n) that a closed tank reflects back onto the box within about one second, and the
+symmetric sloshing mode of a 1.2 m tank (T = 0.92 s) is close to T_n: without absorption the
+heave never settles and neither the draft nor the period can be read. Fluid particles
+within ``sponge`` of the side walls get the damping acceleration of a sponge layer
+(Israeli & Orszag 1981, J. Comput. Phys. 41): a_i -= lambda_max xi^2 v_i, xi in [0, 1] the
+relative depth into the layer; zero at rest, so it leaves hydrostatics alone.
+
+Measurements: the box bottom y_b(t) (interface nodes), the water level far from the box
+(between the sponges and 0.5 B from the box) as the mean over lattice columns of the highest
+particle + dx/2 (``level``), draft = level - y_b. The heave y_b(t) is fitted over its first
+``fit_periods`` reference periods by a damped oscillator
+y_b = y_eq + A exp(-zeta omega_n t) cos(omega_n sqrt(1 - zeta^2) t + phi) (least squares);
+the fitted undamped omega_n is compared with T_n (validation.md gives the undamped period).
+Metrics: draft_error_rel (draft averaged over the last quarter of the run, when the heave has
+decayed), heave_period_error_rel (2 pi / omega_n of the fit), heave_zeta, heave_fit_rms_rel
+(rms residual of the fit / initial amplitude), heave_period_crossings (mean spacing of the
+zero crossings of y_b - y_eq over the fit window, x 2: the damped period), coupling_share.
 """
 from __future__ import annotations
 
@@ -27,6 +43,7 @@ from coupling.transport import make_transport
 from fluid.eos import EOS, hydrostatic_density
 from fluid.geometry import box_walls, lattice
 from fluid.solver import FluidSolver
+from numba import njit
 from structure import Structure, StructureMesh
 
 from ..fluid_model import fluid_config, fluid_params, new_particles
@@ -71,12 +88,28 @@ class CoupledModel:
         return self.c.fluid_solver.P.n_local if self.c.F is not None else 0
 
     def step(self):
+        dt = self.c.dt
         self.c.step()
+        if self.c.F is not None:  # impulse of the nodal contact forces since the last sample
+            if not hasattr(self, "_imp"):
+                self._imp, self._tw = np.zeros_like(self.c.F.f_nodes), 0.0
+            self._imp += dt * self.c.F.f_nodes
+            self._tw += dt
+
+    def mean_force(self):
+        """Nodal contact forces (n_if, 3) averaged over time since the last sample (the
+        instantaneous force of a stiff penalty contact chatters from step to step); the
+        current forces when no step was taken since."""
+        tw = getattr(self, "_tw", 0.0)
+        return self._imp / tw if tw > 0 else self.c.F.f_nodes.copy()
 
     def sample(self):
         if self.c.F is None:
             return {}
         out = self.sampler(self)
+        if hasattr(self, "_imp"):
+            self._imp[:] = 0.0
+            self._tw = 0.0
         out["coupling.csv"] = {"crossings": float(self.c.contact.crossings),
                                "contacts": float(self.c.contact.stats[0]),
                                "max_penetration_hc": float(self.c.contact.stats[1]),
@@ -111,6 +144,42 @@ class CoupledModel:
         return self.c.fluid_solver.last_good_state() if self.c.F is not None else {}
 
 
+@njit(cache=True)
+def sponge_layer(x, v, kind, n, x_lo, x_hi, length, rate, a):
+    """Sponge layers at both ends of the tank (Israeli & Orszag 1981): fluid rows within
+    ``length`` of x_lo or x_hi get a_i -= rate xi^2 v_i, xi the relative depth into the
+    layer [0, 1]; rate [1/s]."""
+    for i in range(n):
+        if kind[i] != 0:
+            continue
+        xi = max((x_lo + length - x[i, 0]) / length, (x[i, 0] - (x_hi - length)) / length)
+        if xi <= 0.0:
+            continue
+        xi = min(xi, 1.0)
+        c = rate * xi * xi
+        a[i, 0] -= c * v[i, 0]
+        a[i, 1] -= c * v[i, 1]
+
+
+def fit_heave(t, y, T_ref):
+    """Least-squares fit of y = y_eq + A exp(-zeta w t) cos(w sqrt(1 - zeta^2) t + phi) over
+    the samples given; returns (w_n, zeta, y_eq, rms residual / |y0 - y_eq|) or None."""
+    from scipy.optimize import curve_fit
+
+    def f(t, yeq, A, w, z, ph):
+        z = min(max(z, 0.0), 0.95)
+        return yeq + A * np.exp(-z * w * t) * np.cos(w * math.sqrt(1 - z * z) * t + ph)
+    w0 = 2 * math.pi / T_ref
+    p0 = (float(np.mean(y[len(y) // 2:])), float(y[0] - np.mean(y[len(y) // 2:])), w0, 0.1, 0.0)
+    try:
+        p, _ = curve_fit(f, t, y, p0=p0, maxfev=20000)
+    except (RuntimeError, ValueError):
+        return None
+    yeq, A, w, z, ph = p
+    res = float(np.sqrt(np.mean((f(t, *p) - y) ** 2)))
+    return abs(float(w)), float(min(max(z, 0.0), 0.95)), float(yeq), res / max(abs(y[0] - yeq), 1e-300)
+
+
 def water_level(P, x_ranges, dx):
     """Mean over lattice columns inside x_ranges of (highest fluid particle + dx/2)."""
     n = P.n_local
@@ -129,14 +198,17 @@ class FloatingBox(Scene):
     name = "floating-box"
     summary = "2D rigid box floating in a tank: draft vs Archimedes, heave period vs added-mass formula"
     params = (
-        Param("W", 1.2, "tank width [m]", lo=0.1),
+        Param("W", 2.0, "tank width [m]", lo=0.1),
+        Param("sponge", 0.5, "length of the sponge layer at each end of the tank [m]; 0: off", lo=0.0),
+        Param("sponge_rate", 20.0, "damping rate lambda_max at the wall end of a sponge [1/s]", lo=0.0),
+        Param("fit_periods", 2.5, "heave fit window, in reference periods T_n [-]", lo=0.5),
         Param("H", 0.3, "still water depth [m]", lo=0.02),
         Param("B", 0.2, "box beam [m]", lo=0.01),
         Param("Hb", 0.1, "box height [m]", lo=0.01),
         Param("rho_b", 500.0, "box density [kg/m^3]", lo=1.0),
         Param("d0_factor", 0.5, "initial draft / equilibrium draft [-] (rounded to the lattice)", lo=0.0, hi=1.9),
         Param("contact_damping", 0.0, "contact damping zeta [-]", lo=0.0, hi=2.0),
-        Param("t_end", 2.0, "simulated end time [s]", lo=0.0),
+        Param("t_end", 2.5, "simulated end time [s]", lo=0.0),
         Param("output_dt", 0.05, "interval of ParaView frames [s]", lo=0.0),
         Param("sample_dt", 0.005, "interval of samples [s]", lo=0.0),
     ) + fluid_params(dx=0.0125, c0=20.0, alpha=0.02, delta=0.1)
@@ -148,6 +220,9 @@ class FloatingBox(Scene):
             raise ConfigError(f"parameter 'rho_b': value {cfg['rho_b']!r} sinks the box; allowed: < 1000 kg/m^3")
         if cfg["B"] > 0.8 * cfg["W"]:
             raise ConfigError("parameter 'B': the box must be narrower than 0.8 W")
+        if 2.0 * cfg["sponge"] + 2.0 * cfg["B"] > cfg["W"]:
+            raise ConfigError(f"parameter 'sponge': value {cfg['sponge']!r} leaves no free surface beside the box; "
+                              f"allowed: sponge <= (W - 2 B) / 2 = {0.5 * (cfg['W'] - 2 * cfg['B'])!r}")
 
     def draft(self, cfg):
         return cfg["rho_b"] * cfg["Hb"] / 1000.0
@@ -170,6 +245,10 @@ class FloatingBox(Scene):
         P.m[:n] = P.rho[:n] * dx ** 2
         fc.domain = ((-0.5 * W, -0.5 * H, -1.0), (1.5 * W, 3.0 * H + Hb, 1.0))
         solver = FluidSolver(fc, P)
+        Ls, rate = cfg["sponge"], cfg["sponge_rate"]
+        if Ls > 0 and rate > 0:
+            solver.add_force_hook(lambda S: sponge_layer(S.P.x, S.P.v, S.P.kind, S.P.n_local, 0.0, W, Ls,
+                                                         rate, S.P.a))
         mesh = box_mesh(xb, yb, B, Hb, dx)
         s = Structure(mesh, name="box")
         mass = cfg["rho_b"] * B * Hb
@@ -187,8 +266,14 @@ class FloatingBox(Scene):
             c = model.c
             xn = c.interface_positions()
             bottom = float(xn[:, 1].min())
-            lvl = water_level(c.fluid_solver.P, [(0.1 * W, xb - 0.1 * B), (xb + 1.1 * B, 0.9 * W)], dx)
+            P = c.fluid_solver.P
+            lvl = water_level(P, [(Ls, xb - 0.5 * B), (xb + 1.5 * B, W - Ls)], dx)
+            n = P.n_local
+            f = P.kind[:n] == 0
+            vol = float(np.sum(P.m[:n][f] / P.rho[:n][f]))
+            lvl_v = (vol - B * bottom) / (W - B)  # mean level from the fluid volume
             return {"gauges.csv": {"bottom": bottom, "level": lvl, "draft": lvl - bottom,
+                                   "level_volume": lvl_v, "draft_volume": lvl_v - bottom,
                                    "x_box": float(xn[:, 0].mean())}}
         return CoupledModel(coupled, sampler)
 
@@ -198,25 +283,35 @@ class FloatingBox(Scene):
         g = series["gauges.csv"]
         t, dr = np.asarray(g["t"]), np.asarray(g["draft"])
         d_ref = self.draft(cfg)
-        late = t >= 0.5 * t[-1]
+        late = t >= 0.75 * t[-1]
         d_mean = float(np.mean(dr[late]))
         out = {"draft": d_mean, "draft_ref": d_ref, "draft_error_rel": abs(d_mean / d_ref - 1.0),
+               "draft_volume": float(np.mean(np.asarray(g["draft_volume"])[late])),
+               "draft_late_std": float(np.std(dr[late])),
                "coupling_share": float(series["coupling.csv"]["coupling_share"][-1]),
                "crossings": float(series["coupling.csv"]["crossings"][-1])}
         T_ref = 2 * math.pi * math.sqrt((d_ref + math.pi * cfg["B"] / 8) / 9.81)
         out["heave_period_ref"] = T_ref
-        # heave: the box bottom about its late mean; crossings both ways are half periods
         yb = np.asarray(g["bottom"])
-        y = yb - float(np.mean(yb[late]))
+        win = t <= cfg["fit_periods"] * T_ref
+        nan = math.nan
+        out.update(heave_period=nan, heave_period_error_rel=nan, heave_zeta=nan, heave_fit_rms_rel=nan,
+                   heave_period_crossings=nan)
+        if t[-1] < cfg["fit_periods"] * T_ref or win.sum() < 20:
+            return out
+        fit = fit_heave(t[win], yb[win], T_ref)
+        if fit is None:
+            return out
+        wn, zeta, yeq, rms = fit
+        T = 2 * math.pi / wn
+        out.update(heave_period=T, heave_period_error_rel=abs(T / T_ref - 1.0), heave_zeta=zeta,
+                   heave_fit_rms_rel=rms)
+        y = yb[win] - yeq
+        tw = t[win]
         k = np.nonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)[0]
-        tc = t[k] - y[k] * (t[k + 1] - t[k]) / (y[k + 1] - y[k])
-        tc = tc[np.concatenate([[True], np.diff(tc) > 0.1 * T_ref])] if len(tc) else tc  # drop noise
+        tc = tw[k] - y[k] * (tw[k + 1] - tw[k]) / (y[k + 1] - y[k])
         if len(tc) >= 3:
-            T = float(2.0 * np.mean(np.diff(tc[:5])))
-            out["heave_period"] = T
-            out["heave_period_error_rel"] = abs(T / T_ref - 1.0)
-        else:
-            out["heave_period_error_rel"] = math.nan
+            out["heave_period_crossings"] = float(2.0 * np.mean(np.diff(tc)))
         return out
 
 

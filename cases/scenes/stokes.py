@@ -17,6 +17,12 @@ Both H/L = 0.054, deep-water theory (the paper's), T = sqrt(2 pi L/g) = 13.72 s 
 Chosen here: c0 = 40 m/s at 1/4 scale and 80 m/s at full scale (Froude scaling; about 20 x the
 fastest orbital speed, hydrostatic compression g d/c0^2 = 3.7 %), alpha = 0.02, delta-SPH 0.1.
 
+Starts: ``developed = false`` ramps the floor over ``ramp_periods`` (default 2, as the paper);
+at k d = 0.513 such a ramp leaves a free wave of the layer that beats against the forced one
+(period 2 pi/(sigma - sigma_d), 3.2 T; fluid/wavemaker.py). ``quiet_ramp = true`` ramps over
+3 pi/(sigma - sigma_d) = 4.8 T instead, which leaves none to leading order. ``developed = true``
+starts every particle on the wave (scene stokes-73.5-developed, for the report).
+
 Metrics (summary.json), over t in [T_ramp + T, t_end] (periods 3 to 10 by default), or
 [0, t_end] with the developed start:
 * ``height_error_rel`` = max over gauges of |<crest - trough> - H|/H (zero-up-crossing waves);

@@ -62,18 +62,20 @@ def test_drift_and_unwrap_on_the_analytic_orbit():
 
 
 def test_short_coarse_wave_keeps_its_height(tmp_path):
-    """stokes-73.5 at H/dx = 8 from the developed start, two periods: every gauge's wave height
-    within 15 % of H and the tracer's vertical velocity within 35 % (RMS over a sigma).
-    (Measured: 1-14 % height error; longer runs at finer spacing are in the report.)"""
+    """stokes-73.5 at H/dx = 5.3 (dx = 0.75 m, 1078 particles) from the developed start, two
+    periods: every gauge's mean wave height within 15 % of H, period within 3 %, the tracers'
+    vertical velocity within 20 % (RMS over a sigma, against the Eulerian w at the tracer).
+    Measured: height 0.3-9.1 %, period < 1 %, w 7.9 %, mean level change 0.1 % of the depth.
+    Longer runs at finer spacing belong to `python -m cases report stokes-73.5`."""
     T = math.sqrt(2 * math.pi * 73.5 / 9.81)
     s = run(get("stokes-73.5-developed"),
-            {"dx": 0.5, "t_end": 2.0 * T, "output_dt": 0.0, "progress_s": 0.0}, tmp_path, quiet=True)
+            {"dx": 0.75, "t_end": 2.0 * T, "output_dt": 0.0, "progress_s": 0.0}, tmp_path, quiet=True)
     m = s["metrics"]
     assert s["status"] == "completed"
     assert m["height_error_rel"] < 0.15, m
-    assert m["period_error_rel"] < 0.05, m
-    assert m["w_tracer_rms_euler_rel"] < 0.35, m
-    assert m["mass_error_rel"] < 0.02, m
+    assert m["period_error_rel"] < 0.03, m
+    assert m["w_tracer_rms_euler_rel"] < 0.2, m
+    assert m["mass_error_rel"] < 0.01, m
     for name in ("height_error_rel", "period_error_rel", "crest_error_rel", "trough_error_rel",
                  "w_tracer_rms_rel", "height_decay_rel", "drift_error_rel", "mass_error_rel",
                  "p_deep_error_rel"):

@@ -182,10 +182,11 @@ def test_face_grid_matches_brute_force():
     fn = np.zeros((nn, 3))
     c.compute(P, xn, np.zeros((nn, 3)), a, fn, check=False)
     a_ref = np.zeros((3000, 3))
-    for f in range(nn):  # one face at a time: no grid can miss it
-        cf = Contact(faces[f:f + 1], 2, dx=0.02, h=0.026, c0=20.0, two_sided=True)
-        cf.node_mass = np.full(nn, np.inf)
-        cf.compute(P, xn, np.zeros((nn, 3)), a_ref, np.zeros((nn, 3)), check=False)
+    cf = Contact(faces, 2, dx=0.02, h=0.026, c0=20.0, two_sided=True)
+    cf.grid.cell0 = 1e3  # one cell holding every face: each particle tests all faces (brute force)
+    cf.grid.build(xn, 2)
+    assert int(np.prod(cf.grid.ncell)) == 1
+    cf.compute(P, xn, np.zeros((nn, 3)), a_ref, np.zeros((nn, 3)), check=False)
     assert c.stats[0] > 50
     assert np.array_equal(a != 0, a_ref != 0)
     assert np.allclose(a, a_ref, rtol=1e-13, atol=0)
@@ -210,3 +211,39 @@ def test_tied_contact_holds_and_conserves():
     dt = c.dt_limit(1.0, 1.0)
     leapfrog(P, c, xn, np.zeros((2, 3)), dt, 2000, g=np.array([0, -9.81, 0]))
     assert np.abs(P.x[:2] - x0).max() < 0.05 * 0.01   # held within 5 % of a spacing
+
+
+@pytest.mark.parametrize("two_sided", [False, True])
+def test_convex_corner_and_free_end_hold_particles(two_sided):
+    """Particles aimed at the convex corner of a box (diagonally, where no face's projection
+    holds them) and at the free end of an open segment chain bounce off the vertex and never
+    enter; the vertex reaction keeps force and moment balanced."""
+    B = 0.2
+    sq = np.array([[0, 0], [B, 0], [B, B], [0, B]], dtype=float)     # counter-clockwise: normals out
+    xn = pad(sq)
+    faces = np.array([[0, 1], [1, 2], [2, 3], [3, 0]])
+    hc, V = 0.005, 1.0
+    c = Contact(faces, 2, dx=2 * hc, h=0.013, c0=20.0, cfg=ContactConfig(speed=V), two_sided=two_sided)
+    d = 0.02 / math.sqrt(2)
+    pts = np.array([[-d, -d], [B + d, -d], [B + d, B + d], [-d, B + d]])
+    vel = -V * (pts - 0.5 * B) / np.linalg.norm(pts - 0.5 * B, axis=1)[:, None]
+    P = particles(pts, vel)
+    dt = 0.25 * c.dt_limit(1.0, V)
+    inside = []
+    leapfrog(P, c, xn, np.zeros((4, 3)), dt, int(0.04 / V / dt),
+             record=lambda k: inside.append(((P.x[:4, :2] > 0) & (P.x[:4, :2] < B)).all(axis=1).any()))
+    assert not any(inside)
+    vr = (P.v[:4, :2] * (pts - 0.5 * B)).sum(axis=1) / np.linalg.norm(pts - 0.5 * B, axis=1)
+    assert np.all(vr > 0.9 * V)                          # bounced back, nearly elastically
+    # an open chain: the free end pushes too (two-sided, e.g. the tip of a gate)
+    line = pad(np.array([[0.0, 0.0], [0.0, -0.1]]))
+    cl = Contact(np.array([[0, 1]]), 2, dx=2 * hc, h=0.013, c0=20.0, two_sided=True)
+    Pl = particles([[0.0, -0.1 - 0.5 * hc], [0.3 * hc, 0.5 * hc]])
+    a = np.zeros((2, 3))
+    fn = np.zeros((2, 3))
+    cl.compute(Pl, line, np.zeros((2, 3)), a, fn)
+    assert a[0, 1] < 0 and a[1, 1] > 0                  # pushed away from both free ends
+    assert np.abs(a[:2].sum(axis=0) + fn.sum(axis=0)).max() < 1e-12
+    cross = lambda r, f: (r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]).sum()
+    mom = cross(Pl.x[:2], a[:2]) + cross(line, fn)
+    assert abs(mom) < 1e-12

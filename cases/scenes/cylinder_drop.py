@@ -1,0 +1,193 @@
+"""cylinder-drop: 2D water entry of the aluminium ring (paper section 4), and its rigid variant.
+
+Sketch (2D, y up):            .-""-.        ring: outer diameter D = 306 mm, wall 3 mm,
+                             /      \\       E = 75 GPa, nu = 0.34 (paper), rho = 2700 (chosen);
+                             \\      /       beams on the mean radius R = (D - wall) / 2
+                      |~~~~~~~'-..-'~~~~~~~|  y = H: calm water; the bottom of the ring
+                      |       water        |  touches it at t = 0 moving down at
+                      |____________________|  V = sqrt(2 g h_drop) (h_drop = 1 m: 4.43 m/s)
+                      x = 0               x = W
+Water (paper): linear EOS p = c0^2 (rho - rho0) with the real speed of sound c0 = 1480 m/s,
+alpha = 0.005, beta = 0, no air; spacing 4.1 mm (the paper's size near the impact; uniform
+here), hydrostatic start. W and H are rounded to whole spacings (the lattice fills exactly
+[0, W] x [0, H], so its top particles lie dx / 2 below the surface y = H). delta-SPH 0.1 (chosen: the acoustic noise of c0 = 1480 with
+alpha = 0.005 is otherwise large). Tank W x H = 0.75 x 0.4 m (chosen: 2.5 D wide, 1.3 D deep).
+Contact (coupling/contact.py): the faces are the beam mid-line, so the contact thickness is
+dx / 2 + wall / 2 (the fluid sees the outer surface of the wall); contact 'speed' = V.
+
+Variants:
+- ``cylinder-drop``: the elastic ring (plane-strain beams, rotary inertia scaled by 16,
+  structure/__init__.py) falling freely under gravity from V, sub-cycled. Outputs (paper):
+  the change of the vertical diameter d_vertical(t) (top node minus bottom node) and the
+  outer-fibre stress of the bottom element stress_bottom(t). No reference number is
+  available for them (the paper gives figures only); metrics report their extremes.
+- ``cylinder-drop-rigid``: the same cylinder, rigid, at the constant speed V (every node's
+  velocity prescribed). Slamming coefficient Cs = F_y / (rho0 V^2 D / 2) against the
+  penetration s = V t (validation.md section 5): von Karman Cs = pi, Wagner Cs = 2 pi at
+  first contact, and the Campbell & Weynberg fit (DNV-RP-C205)
+  Cs_CW(s) = 5.15 / (1 + 19 s / D) + 0.55 s / D.
+  Metric slamming_cw_error_rel = |<Cs> / <Cs_CW> - 1|, means over 0 < s <= 0.1 D
+  (<Cs_CW> = (5.15 / 1.9) ln 2.9 + 0.0275 = 2.913 for the full window).
+
+The force is the sum of the nodal contact reactions (the exact reaction of the particle
+forces, coupling/contact.py), averaged over each sample interval (the penalty force of single
+particles chatters from step to step; the impulse over the interval does not).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from coupling.contact import ContactConfig
+from coupling.coupled import Coupled
+from coupling.transport import make_transport
+from fluid.eos import EOS
+from fluid.geometry import box_walls, lattice
+from fluid.hydrostatic import initialise
+from fluid.solver import FluidSolver
+from structure import BeamSection, Material, Structure, StructureMesh
+
+from ..fluid_model import fluid_config, fluid_params, new_particles
+from ..scene import ConfigError, Param, Scene
+from .floating_box import CoupledModel
+
+
+def cs_campbell_weynberg(s_over_D):
+    """Campbell & Weynberg slamming coefficient (DNV-RP-C205): 5.15 / (1 + 19 s/D) + 0.55 s/D."""
+    x = np.asarray(s_over_D, dtype=float)
+    return 5.15 / (1.0 + 19.0 * x) + 0.55 * x
+
+
+def cs_campbell_weynberg_mean(x1: float) -> float:
+    """Mean of Cs_CW over 0 <= s/D <= x1: (5.15 / 19) ln(1 + 19 x1) / x1 + 0.275 x1."""
+    return 5.15 / 19.0 * math.log1p(19.0 * x1) / x1 + 0.275 * x1
+
+
+class CylinderDrop(Scene):
+    name = "cylinder-drop"
+    summary = "2D water entry of the elastic aluminium ring (paper section 4): bottom deformation and stress"
+    rigid = False
+    params = (
+        Param("D", 0.306, "outer diameter [m]", lo=0.01),
+        Param("wall", 0.003, "wall thickness [m]", lo=1e-5),
+        Param("E", 75e9, "Young's modulus of the ring [Pa]", lo=1.0),
+        Param("nu", 0.34, "Poisson ratio of the ring [-]", lo=0.0, hi=0.49),
+        Param("rho_s", 2700.0, "density of the ring [kg/m^3]", lo=1.0),
+        Param("rotary_scale", 16.0, "scale of the beams' lumped rotary inertia (structure/__init__.py)", lo=1.0),
+        Param("drop_height", 1.0, "drop height [m]: V = sqrt(2 g h) at the surface", lo=1e-4),
+        Param("V", 0.0, "entry speed [m/s]; 0: sqrt(2 g drop_height)", lo=0.0),
+        Param("W", 0.75, "tank width [m]", lo=0.05),
+        Param("H", 0.4, "water depth [m]", lo=0.02),
+        Param("t_end", 0.02, "simulated end time [s]", lo=0.0),
+        Param("output_dt", 0.002, "interval of ParaView frames [s]", lo=0.0),
+        Param("sample_dt", 2e-5, "interval of samples [s]", lo=0.0),
+    ) + fluid_params(dx=0.0041, c0=1480.0, alpha=0.005, beta=0.0, delta=0.1, eos="linear")
+    report_values = (0.0164, 0.0082, 0.0041)
+    report_overrides = {"output_dt": 0.0}
+
+    def check(self, cfg):
+        if cfg["wall"] >= 0.25 * cfg["D"]:
+            raise ConfigError(f"parameter 'wall': value {cfg['wall']!r} is not thin; allowed: < D / 4")
+        if cfg["D"] > 0.9 * cfg["W"]:
+            raise ConfigError(f"parameter 'W': value {cfg['W']!r} must exceed D / 0.9 = {cfg['D'] / 0.9!r}")
+
+    def speed(self, cfg):
+        return cfg["V"] if cfg["V"] > 0 else math.sqrt(2.0 * 9.81 * cfg["drop_height"])
+
+    def build(self, cfg):
+        dx, D = cfg["dx"], cfg["D"]
+        W, H = round(cfg["W"] / dx) * dx, round(cfg["H"] / dx) * dx  # the lattice's own extent
+        V = self.speed(cfg)
+        fc = fluid_config(cfg, dim=2)
+        water = lattice((0, 0), (W, H), dx, 2)
+        walls = box_walls((0, 0), (W, H + 1.2 * D), dx, 2, cfg["layers"])
+        P = new_particles(water, walls)
+        initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2)
+        fc.domain = ((-0.5 * W, -0.5 * H, -1.0), (1.5 * W, 2.0 * H + 3.0 * D, 1.0))
+        solver = FluidSolver(fc, P)
+        R = 0.5 * (D - cfg["wall"])
+        n_el = max(12, int(round(2 * math.pi * R / dx)))
+        yc = H + 0.5 * D  # outer surface touches the calm surface at t = 0
+        mesh = StructureMesh.ring(n_el, R, center=(0.5 * W, yc))
+        s = Structure(mesh, name="ring")
+        mass = cfg["rho_s"] * math.pi * (0.25 * D ** 2 - (0.5 * D - cfg["wall"]) ** 2)
+        if self.rigid:
+            s.add_point_mass("all", mass / n_el)
+            s.fix("all", "rz")
+            s.prescribe("all", "ux", lambda t: 0.0, kind="velocity")
+            s.prescribe("all", "uy", lambda t: -V, kind="velocity")
+        else:
+            sec = BeamSection.rectangle(Material(cfg["E"], cfg["nu"], cfg["rho_s"]), 1.0, cfg["wall"],
+                                        plane_strain=True, rotary_scale=cfg["rotary_scale"])
+            beams = s.add_beams(sec)
+            s.set_gravity([0.0, -fc.g])
+        s.finalize()
+        if not self.rigid:
+            vv = s.v.reshape(-1, s.ndn)
+            vv[:, 1] = -V
+        hc = 0.5 * dx + 0.5 * cfg["wall"]
+        coupled = Coupled(solver, s, "outer", transport=make_transport(),
+                          contact=ContactConfig(thickness=hc, speed=V))
+        bottom = int(np.searchsorted(coupled.nodes, 0))
+        top = int(np.searchsorted(coupled.nodes, int(mesh.node_sets["top"][0])))
+        x0 = coupled.interface_positions().copy()
+        diam0 = x0[top, 1] - x0[bottom, 1]
+        yc0 = float(x0[:, 1].mean())
+        q = 0.5 * fc.rho0 * V ** 2 * D
+
+        def sampler(model):
+            c = model.c
+            xn = c.interface_positions()
+            Fy = float(model.mean_force()[:, 1].sum())  # averaged over the sample interval
+            pen = yc0 - float(xn[:, 1].mean())
+            row = {"s": pen, "s_D": pen / D, "Fy": Fy, "Cs": Fy / q,
+                   "Cs_CW": float(cs_campbell_weynberg(max(pen, 0.0) / D))}
+            if not self.rigid:
+                row["d_vertical"] = float(xn[top, 1] - xn[bottom, 1] - diam0)
+                row["stress_bottom"] = float(beams.stress()[0])
+                row["v_ring"] = float(c.structure.velocities()[:, 1].mean())
+            return {"gauges.csv": row}
+        return CoupledModel(coupled, sampler, n_elements=n_el)
+
+    def metrics(self, model, series, cfg):
+        if "gauges.csv" not in series:
+            return {}
+        g = series["gauges.csv"]
+        sD = np.asarray(g["s_D"])
+        Cs = np.asarray(g["Cs"])
+        out = {"V": self.speed(cfg), "s_D_end": float(sD[-1]),
+               "crossings": float(series["coupling.csv"]["crossings"][-1]),
+               "coupling_share": float(series["coupling.csv"]["coupling_share"][-1]),
+               "max_penetration_hc": float(np.max(series["coupling.csv"]["max_penetration_hc"]))}
+        x1 = min(0.1, float(sD[-1]))
+        win = (sD > 0) & (sD <= x1)
+        if win.sum() >= 5 and x1 > 0:
+            out["Cs_mean"] = float(np.mean(Cs[win]))
+            out["Cs_CW_mean"] = cs_campbell_weynberg_mean(x1)
+            out["slamming_cw_error_rel"] = abs(out["Cs_mean"] / out["Cs_CW_mean"] - 1.0)
+            out["slamming_window_s_D"] = x1
+            for a, b in ((0.0, 0.02), (0.02, 0.05), (0.05, 0.1)):
+                sel = (sD > a) & (sD <= b)
+                if sel.sum() >= 3:
+                    out[f"Cs_mean_{a:g}_{b:g}"] = float(np.mean(Cs[sel]))
+            out["Cs_max"] = float(np.max(Cs[win]))
+        if not self.rigid:
+            dv = np.asarray(g["d_vertical"])
+            out["d_vertical_min"] = float(np.min(dv))
+            out["d_vertical_max"] = float(np.max(dv))
+            out["stress_bottom_max"] = float(np.max(g["stress_bottom"]))
+        return out
+
+
+class CylinderDropRigid(CylinderDrop):
+    name = "cylinder-drop-rigid"
+    summary = "rigid cylinder at constant speed into water: slamming coefficient vs von Karman, Wagner, Campbell-Weynberg"
+    rigid = True
+    params = tuple(p for p in CylinderDrop.params if p.name not in ("t_end", "output_dt")) + (
+        Param("t_end", 0.0075, "simulated end time [s] (V t_end = 0.108 D at 4.43 m/s: covers s <= 0.1 D)", lo=0.0),
+        Param("output_dt", 0.001, "interval of ParaView frames [s]", lo=0.0),
+    )
+
+
+SCENES = [CylinderDrop(), CylinderDropRigid()]

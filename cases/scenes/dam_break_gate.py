@@ -1,0 +1,121 @@
+"""dam-break-gate: a 2D dam break through an elastic rubber gate (Antoci, Gallati & Sibilla 2007).
+
+Sketch (2D, y up):
+        |            |#|  rigid wall (boundary particles) from y = 0.079 m up
+  0.14 -|~~~~~~~~~~~~|#|
+        |   water    |I|  rubber gate: 0.005 m thick, clamped at y = 0.079 m to the wall
+        |  0.1 wide  |I|  above, free end 'clearance' above the floor; water escapes
+        |            |I|  under it into the dry tank                           |
+        |____________|I|_______________________________________________________|
+        x = 0      x = 0.1 (upstream face of the gate)               x = 0.105 + 0.5
+Water 0.100 m wide x 0.140 m high, hydrostatic at t = 0; gate rho = 1100 kg/m^3, E = 12 MPa,
+nu = 0.4 (plane-strain Euler-Bernoulli beams on its mid-line x = 0.1025 m). Contact: two-sided
+faces on the gate mid-line, thickness dx / 2 + 0.0025 m (the fluid sees the gate's faces), a
+vertex region round the free end (coupling/contact.py). c0 = 25 m/s (chosen: 15 x the
+escape speed sqrt(2 g 0.14) = 1.66 m/s), alpha = 0.02, delta-SPH 0.1.
+Output: gate_tip.csv (t, dx, dy): displacement of the free end (dx positive downstream).
+Reference (for comparison only; no number is asserted): Antoci et al. 2007 (Comput. Struct.
+85) measured a horizontal tip displacement peaking near 0.04-0.045 m around t = 0.2 s.
+Metrics: tip_dx_max, t_tip_dx_max, tip_dy_min, crossings, coupling_share, substeps.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from coupling.contact import ContactConfig
+from coupling.coupled import Coupled
+from coupling.transport import make_transport
+from fluid.eos import EOS
+from fluid.geometry import box_walls, lattice
+from fluid.hydrostatic import initialise
+from fluid.solver import FluidSolver
+from structure import BeamSection, Material, Structure, StructureMesh
+
+from ..fluid_model import fluid_config, fluid_params, new_particles
+from ..scene import ConfigError, Param, Scene
+from .floating_box import CoupledModel
+
+
+class DamBreakGate(Scene):
+    name = "dam-break-gate"
+    summary = "2D dam break through an elastic rubber gate (Antoci et al. 2007): gate tip displacement"
+    params = (
+        Param("A", 0.1, "water column width [m]", lo=0.01),
+        Param("Hw", 0.14, "water column height [m]", lo=0.01),
+        Param("L_gate", 0.079, "height of the clamped end of the gate above the floor [m]", lo=0.005),
+        Param("t_gate", 0.005, "gate thickness [m]", lo=1e-4),
+        Param("clearance", 0.001, "gap between the gate's free end and the floor [m]", lo=0.0),
+        Param("tank", 0.5, "length of the dry tank downstream of the gate [m]", lo=0.05),
+        Param("E", 12e6, "gate Young's modulus [Pa]", lo=1.0),
+        Param("nu", 0.4, "gate Poisson ratio [-]", lo=0.0, hi=0.49),
+        Param("rho_s", 1100.0, "gate density [kg/m^3]", lo=1.0),
+        Param("t_end", 0.4, "simulated end time [s]", lo=0.0),
+        Param("output_dt", 0.02, "interval of ParaView frames [s]", lo=0.0),
+        Param("sample_dt", 0.002, "interval of samples [s]", lo=0.0),
+    ) + fluid_params(dx=0.0025, c0=25.0, alpha=0.02, delta=0.1)
+    report_values = (0.005, 0.0025, 0.00125)
+    report_overrides = {"output_dt": 0.0}
+
+    def check(self, cfg):
+        if cfg["L_gate"] - cfg["clearance"] < 4 * cfg["dx"]:
+            raise ConfigError("parameter 'dx': the gate needs at least 4 elements; allowed: dx <= (L_gate - clearance) / 4")
+        if cfg["L_gate"] >= cfg["Hw"]:
+            raise ConfigError("parameter 'L_gate' must be below the water height 'Hw'")
+
+    def build(self, cfg):
+        dx, A, Hw, tg = cfg["dx"], cfg["A"], cfg["Hw"], cfg["t_gate"]
+        fc = fluid_config(cfg, dim=2)
+        A = round(A / dx) * dx
+        Hw = round(Hw / dx) * dx
+        xg = A + 0.5 * tg                     # gate mid-line
+        x_end = A + tg + cfg["tank"]
+        top = 2.0 * Hw
+        water = lattice((0, 0), (A, Hw), dx, 2)
+        walls = box_walls((0, 0), (x_end, top), dx, 2, cfg["layers"])
+        # rigid wall above the gate: boundary particles over [A, A + layers dx] x [L_gate, top]
+        nwx = max(cfg["layers"], int(round(tg / dx)))
+        wall_hi = lattice((A, 0.0), (A + nwx * dx, top), dx, 2)
+        wall_hi = wall_hi[wall_hi[:, 1] > cfg["L_gate"] + 0.5 * dx]
+        P = new_particles(water, np.vstack([walls, wall_hi]))
+        initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2)
+        fc.domain = ((-0.2, -0.1, -1.0), (x_end + 0.2, 2.0 * top, 1.0))
+        solver = FluidSolver(fc, P)
+        Lb = cfg["L_gate"] - cfg["clearance"]
+        ne = max(4, int(round(Lb / dx)))
+        y = cfg["L_gate"] - Lb * np.arange(ne + 1) / ne          # node 0: clamped top; node ne: tip
+        pts = np.column_stack([np.full(ne + 1, xg), y])
+        conn = np.column_stack([np.arange(ne), np.arange(1, ne + 1)])
+        mesh = StructureMesh(pts, {"line": conn}, {"clamp": [0], "tip": [ne], "all": np.arange(ne + 1)},
+                             {"gate": conn.copy()})
+        s = Structure(mesh, name="gate")
+        sec = BeamSection.rectangle(Material(cfg["E"], cfg["nu"], cfg["rho_s"]), 1.0, tg, plane_strain=True)
+        s.add_beams(sec)
+        s.fix("clamp")
+        s.set_gravity([0.0, -fc.g])
+        s.finalize()
+        coupled = Coupled(solver, s, "gate", transport=make_transport(), two_sided=True,
+                          contact=ContactConfig(thickness=0.5 * dx + 0.5 * tg, speed=2.0))
+        k_tip = int(np.searchsorted(coupled.nodes, ne))
+        x0 = coupled.interface_positions()[k_tip].copy()
+
+        def sampler(model):
+            c = model.c
+            xt = c.interface_positions()[k_tip]
+            return {"gate_tip.csv": {"dx": float(xt[0] - x0[0]), "dy": float(xt[1] - x0[1])},
+                    "gauges.csv": {"substeps": float(c.S.substeps if c.S is not None else 0),
+                                   "Fx_gate": float(c.F.f_nodes[:, 0].sum())}}
+        return CoupledModel(coupled, sampler, n_elements=ne)
+
+    def metrics(self, model, series, cfg):
+        if "gate_tip.csv" not in series:
+            return {}
+        g = series["gate_tip.csv"]
+        t, dxs, dys = (np.asarray(g[k]) for k in ("t", "dx", "dy"))
+        k = int(np.argmax(dxs))
+        return {"tip_dx_max": float(dxs[k]), "t_tip_dx_max": float(t[k]), "tip_dy_min": float(np.min(dys)),
+                "substeps": float(np.max(series["gauges.csv"]["substeps"])),
+                "crossings": float(series["coupling.csv"]["crossings"][-1]),
+                "coupling_share": float(series["coupling.csv"]["coupling_share"][-1])}
+
+
+SCENES = [DamBreakGate()]

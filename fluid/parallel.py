@@ -1,0 +1,445 @@
+"""The fluid solver spread over MPI ranks: decomposition, halos, migration, global reductions.
+
+:class:`ParallelSolver` is a :class:`FluidSolver` whose neighbour search
+(:class:`ParallelSearch`) also
+
+1. migrates rows to the rank whose box holds them (decomposition.py), and rebalances the boxes
+   by particle count when the imbalance passes the threshold (default 10 %);
+2. makes ghost rows of the rows of neighbouring ranks within r_c = 2h + skin of this rank's
+   box (halo.py), next to the periodic self images, so that the kernels of forces.py run
+   unchanged over local + ghost rows;
+3. refreshes every ghost row in each stage of the step (non-blocking point-to-point);
+4. sorts each Verlet list by the global id of the neighbours. The sums of forces.py then add
+   the same terms in the same order whatever the rank count or row order, so 1, 2 or N ranks
+   give the same trajectories bit for bit (a serial FluidSolver, whose lists are in cell order,
+   agrees to round-off).
+
+Everything global is reduced: the time step (min), the list rebuild decision (or, with the
+largest speed), the stability guard (a failure on any rank stops every rank with the message
+of the lowest failing rank), the kinetic energy, momentum, mass and particle count (sum), and
+the gauges (numerator and denominator of the pressure average, and the level gauge's fill,
+summed over the local rows of every rank).
+
+Restart states are gathered on rank 0 in global-id order (the same keys as a serial state),
+so a state saved with N ranks loads with any other rank count; :meth:`ParallelSolver.load_state`
+takes the full state on every rank and keeps a share, the next list build migrates the rows.
+
+Per step: 2 halo refreshes (one message per neighbour rank each) and 4 small allreduces
+(speed, rebuild flag, time step, guard); a list build adds one all-to-all of counts, the
+migration and the halo plan. See docs/parallel.md for the scaling model.
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+import sys
+import time
+import traceback
+
+import numpy as np
+from numba import njit, prange
+
+from .decomposition import Decomposition
+from .halo import Halo, migrate
+from .kernels import SUPPORT, sigma, w
+from .neighbours import NeighbourSearch
+from .particles import Kind, Particles
+from .solver import FluidSolver, StabilityError
+
+FLUID = int(Kind.FLUID)
+GAUGE = int(Kind.GAUGE)
+
+
+def default_comm():
+    """COMM_WORLD when this process runs under mpiexec with more than one rank, else None."""
+    import os
+    launched = any(int(os.environ.get(k, "1") or 1) > 1
+                   for k in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS", "SLURM_NTASKS"))
+    if "mpi4py.MPI" not in sys.modules and not launched:
+        return None  # a plain serial run: do not start MPI for nothing
+    try:
+        from mpi4py import MPI
+    except ImportError:  # pragma: no cover
+        return None
+    return MPI.COMM_WORLD if MPI.COMM_WORLD.size > 1 else None
+
+
+@contextlib.contextmanager
+def abort_on_error(comm=None):
+    """Any exception on this rank: print it with the rank, then MPI_Abort every rank (no hang).
+
+    SystemExit passes (a clean exit code of the command line, taken by every rank alike)."""
+    if comm is None:
+        from mpi4py import MPI
+        comm = MPI.COMM_WORLD
+    try:
+        yield
+    except SystemExit:
+        raise
+    except BaseException as exc:  # noqa: BLE001 - every error must end every rank
+        tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+        sys.stderr.write(f"rank {comm.rank} of {comm.size} failed: {type(exc).__name__}: {exc}\n{tb}"
+                         f"rank {comm.rank}: aborting all {comm.size} ranks\n")
+        sys.stderr.flush()
+        comm.Abort(1)
+
+
+@njit(cache=True, parallel=True)
+def sort_lists_by_gid(nbr_start, nbr, gid, n):
+    """Order each Verlet list nbr[nbr_start[i]:nbr_start[i+1]] by the neighbours' global ids."""
+    for i in prange(n):
+        a = nbr_start[i]
+        b = nbr_start[i + 1]
+        if b - a < 2:
+            continue
+        seg = nbr[a:b].copy()
+        keys = np.empty(b - a, dtype=np.int64)
+        for k in range(b - a):
+            keys[k] = gid[seg[k]]
+        order = np.argsort(keys)
+        for k in range(b - a):
+            nbr[a + k] = seg[order[k]]
+
+
+@njit(cache=True)
+def _gauge_sums(q, start, rows, x, p, m, rho, kind, n_rows, kernel_id, h, s, fill_mode, num, den):
+    """Per point g: sums over local rows (< n_rows) of p_j W V_j and W V_j (pressure gauge:
+    rows not GAUGE), or of W V_j into num (fill: FLUID rows); gauges.py gives the formulas."""
+    inv_h = 1.0 / h
+    for g in range(q.shape[0]):
+        a = 0.0
+        b = 0.0
+        for k in range(start[g], start[g + 1]):
+            j = rows[k]
+            if j >= n_rows:
+                continue
+            if fill_mode:
+                if kind[j] != FLUID:
+                    continue
+            elif kind[j] == GAUGE:
+                continue
+            d0 = q[g, 0] - x[j, 0]
+            d1 = q[g, 1] - x[j, 1]
+            d2 = q[g, 2] - x[j, 2]
+            wj = w(kernel_id, math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, s) * m[j] / rho[j]
+            a += (wj if fill_mode else p[j] * wj)
+            b += wj
+        num[g] = a
+        den[g] = b
+
+
+def take_share(P: Particles, rank: int, size: int) -> Particles:
+    """A new Particles with the local rows i of P where i % size == rank (a first, unbalanced
+    share; the first list build migrates rows to their owners)."""
+    rows = np.arange(rank, P.n_local, size)
+    Q = Particles(rows.shape[0], xsph="dx_xsph" in P.names)
+    for name in Q.names:
+        getattr(Q, name)[: rows.shape[0]] = getattr(P, name)[rows]
+    return Q
+
+
+class ParallelSearch(NeighbourSearch):
+    """NeighbourSearch with migration, rebalancing and halo ghost rows (module docstring)."""
+
+    #: refreshes are collective: every rank calls them, ghosts or not
+    collective = True
+
+    def __init__(self, support, skin, periodic, comm, decomp: Decomposition, dim: int,
+                 canonical: bool = True, boundary_weight: float = 1.0):
+        super().__init__(support, skin, periodic)
+        self.boundary_weight = float(boundary_weight)
+        self.comm, self.decomp, self.dim = comm, decomp, dim
+        self.halo = Halo(comm, dim, self.periodic)
+        self.canonical = canonical
+        self.decomposed = False  # cuts made from the particles at the first build
+        self.rebalances = 0
+        self.migrated = 0        # rows sent away, all builds (the first: from the initial share)
+        self.migrated_later = 0  # rows sent away after the first build
+        self.imbalance = 0.0
+        self.t_build = 0.0
+
+    def needs_rebuild(self, P, margin: float = 0.0) -> bool:
+        from mpi4py import MPI
+        local = super().needs_rebuild(P, margin)
+        return bool(self.comm.allreduce(local, op=MPI.LOR))
+
+    def _wrapped(self, P) -> np.ndarray:
+        """Local positions wrapped into the periodic axes as build() will wrap them."""
+        x = P.x[: P.n_local].copy()
+        for a, lo, hi in self.periodic:
+            xa = x[:, a]
+            np.subtract(xa, lo, out=xa)
+            np.mod(xa, hi - lo, out=xa)
+            np.add(xa, lo, out=xa)
+            x[:, a] = xa
+        return x
+
+    def build(self, P, sort: bool = True) -> None:
+        t0 = time.perf_counter()
+        comm = self.comm
+        if comm.size > 1:
+            xw = self._wrapped(P)
+            if not self.decomposed:
+                self.decomp.compute_mpi(comm, xw, self._weights(P))
+                self.decomposed = True
+            moved = migrate(comm, P, self.decomp, self.decomp.owner(xw))
+            self.migrated += moved
+            if self.builds > 0:
+                self.migrated_later += moved
+            loads = comm.allgather(float(self._weights(P).sum()))
+            self.imbalance = Decomposition.imbalance(loads)
+            if self.decomp.needs_rebalance(loads):
+                xw = self._wrapped(P)
+                self.decomp.compute_mpi(comm, xw, self._weights(P))
+                self.migrated += migrate(comm, P, self.decomp, self.decomp.owner(xw))
+                self.rebalances += 1
+                self.imbalance = Decomposition.imbalance(comm.allgather(float(self._weights(P).sum())))
+        super().build(P, sort)   # wrap, sort by cell, _make_ghosts (below), lists
+        if self.canonical:
+            sort_lists_by_gid(self.nbr_start, self.nbr, P.gid, P.n_local)
+        self.t_build += time.perf_counter() - t0
+
+    def _weights(self, P) -> np.ndarray:
+        """Load of each local row: 1 for fluid, boundary_weight for walls (default 1: the
+        particle count; walls have no momentum stage, but 0.4 measured no better)."""
+        return np.where(P.kind[: P.n_local] == FLUID, 1.0, self.boundary_weight)
+
+    def _make_ghosts(self, P) -> None:
+        self.halo.build(P, self.decomp, self.rc)
+
+    def refresh(self, P, positions: bool = True, arrays=None) -> None:
+        self.halo.refresh(P, positions=positions, arrays=arrays)
+
+
+class ParallelSolver(FluidSolver):
+    """FluidSolver over the ranks of ``comm`` (module docstring).
+
+    Parameters (besides FluidSolver's)
+    ----------
+    comm : the fluid ranks' communicator (default COMM_WORLD)
+    method : "rcb" (recursive coordinate bisection, default) or "slabs" (longest axis)
+    threshold : rebalance when max/mean particle count - 1 passes it (default 0.1)
+    decomposition : a ready Decomposition (e.g. given cuts) instead of cuts from the particles
+    replicated : P holds every particle on every rank (a scene built on each rank); each rank
+        keeps a share and the first list build migrates rows to their owners
+    canonical : sort the Verlet lists by global id (results independent of the rank count)
+    """
+
+    distributed = True
+
+    def __init__(self, cfg, P, walls=None, gauges=None, comm=None, method: str = "rcb",
+                 threshold: float = 0.1, decomposition: Decomposition | None = None,
+                 replicated: bool = False, canonical: bool = True):
+        from mpi4py import MPI
+        self.comm = comm if comm is not None else MPI.COMM_WORLD
+        self._MPI = MPI
+        self.ranks = self.comm.size
+        self.rank = self.comm.rank
+        self.canonical = canonical
+        self.decomp = decomposition or Decomposition(self.ranks, cfg.dim, method, cfg.periodic, threshold)
+        if self.decomp.nranks != self.ranks:
+            raise ValueError(f"decomposition for {self.decomp.nranks} ranks on {self.ranks} ranks")
+        self._decomp_given = decomposition is not None
+        self.t_reduce = 0.0
+        if replicated:
+            P = take_share(P, self.rank, self.ranks)
+        super().__init__(cfg, P, walls, gauges, allreduce_min=self._allreduce_min)
+
+    @classmethod
+    def from_serial(cls, solver: FluidSolver, comm=None, **kw) -> "ParallelSolver":
+        """The distributed twin of a serial solver built (identically) on every rank."""
+        new = cls(solver.cfg, solver.P, solver.walls, solver.gauges, comm=comm, replicated=True, **kw)
+        for hook in solver.force_hooks:
+            new.add_force_hook(hook)
+        return new
+
+    def _make_search(self):
+        s = ParallelSearch(SUPPORT * self.h, self.cfg.skin * self.h, self.cfg.periodic, self.comm,
+                           self.decomp, self.cfg.dim, self.canonical)
+        s.decomposed = self._decomp_given
+        return s
+
+    # -- reductions -----------------------------------------------------------------------
+    def _reduce(self, value, op):
+        t0 = time.perf_counter()
+        out = self.comm.allreduce(value, op=op)
+        self.t_reduce += time.perf_counter() - t0
+        return out
+
+    def _allreduce_min(self, value):
+        return self._reduce(value, self._MPI.MIN)
+
+    def _max_v2(self) -> float:
+        return self._reduce(super()._max_v2(), self._MPI.MAX)
+
+    def _guard(self) -> None:
+        msg = None
+        try:
+            super()._guard()
+        except StabilityError as exc:
+            msg = str(exc)
+        first = self._reduce(self.rank if msg is not None else self.ranks, self._MPI.MIN)
+        if first < self.ranks:
+            msg = self.comm.bcast(msg, root=first)
+            raise StabilityError(msg + (f" (rank {first})" if self.ranks > 1 else ""))
+
+    def kinetic_energy(self) -> float:
+        return float(self._reduce(super().kinetic_energy(), self._MPI.SUM))
+
+    def momentum(self) -> np.ndarray:
+        return np.asarray(self._reduce(super().momentum(), self._MPI.SUM))
+
+    def mass(self) -> float:
+        """Total mass of the fluid rows [kg] (per metre in 2D)."""
+        P = self.P
+        n = P.n_local
+        return float(self._reduce(float(P.m[:n][P.kind[:n] == Kind.FLUID].sum()), self._MPI.SUM))
+
+    @property
+    def n_particles(self) -> int:
+        return int(self._reduce(self.P.n_local, self._MPI.SUM))
+
+    def stats(self) -> dict:
+        """This rank's counters: rows, halo copies, messages, seconds in communication."""
+        H = self.search.halo
+        return {"rank": self.rank, "n_local": self.P.n_local, "n_halo": H.n_halo, "n_self_images": H.n_self,
+                "neighbour_ranks": len(H.neighbours), "halo_messages": H.messages,
+                "halo_bytes": H.bytes_sent, "t_halo_s": H.comm_time, "t_reduce_s": self.t_reduce,
+                "t_build_s": self.search.t_build, "rebalances": self.search.rebalances,
+                "migrated": self.search.migrated,
+                "migrated_later": self.search.migrated_later, "imbalance": self.search.imbalance}
+
+    # -- gauges -----------------------------------------------------------------------------
+    def _root_sum(self, a: np.ndarray) -> np.ndarray:
+        """Sum over ranks, the same bits on every rank (reduce on rank 0, then broadcast)."""
+        t0 = time.perf_counter()
+        tot = np.empty_like(a)
+        self.comm.Reduce(np.ascontiguousarray(a), tot, op=self._MPI.SUM, root=0)
+        self.comm.Bcast(tot, root=0)
+        self.t_reduce += time.perf_counter() - t0
+        return tot
+
+    def _sums(self, pts, radius, h, fill_mode):
+        P, S, G = self.P, self.search, self.gauges
+        pts = np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 3)
+        start, rows = S.query_points(pts, radius, P.x)
+        num = np.zeros(pts.shape[0])
+        den = np.zeros(pts.shape[0])
+        _gauge_sums(pts, start, rows, P.x, P.p, P.m, P.rho, P.kind, P.n_local, G.kernel_id, h,
+                    sigma(G.kernel_id, G.dim, h), fill_mode, num, den)
+        return num, den
+
+    def _fill(self, pts):
+        h = self.gauges.h
+        num, _ = self._sums(pts, 2.0 * h, h, True)
+        return self._root_sum(num)
+
+    def sample_gauges(self) -> dict[str, float]:
+        """gauges.py's gauges with the kernel sums taken over the local rows of every rank."""
+        G = self.gauges
+        if G is None:
+            return {}
+        self.update_pressure()
+        out: dict[str, float] = {}
+        if G.pressure:
+            q = G.points(self.t)
+            nd = np.zeros(2 * len(G.pressure))
+            for k, (g, qg) in enumerate(zip(G.pressure, q)):
+                num, den = self._sums(qg[None, :], g.radius, 0.5 * g.radius, False)
+                nd[2 * k], nd[2 * k + 1] = num[0], den[0]
+            nd = self._root_sum(nd)
+            for k, g in enumerate(G.pressure):
+                out[g.name] = float(nd[2 * k] / nd[2 * k + 1]) if nd[2 * k + 1] > 0 else 0.0
+        for g in G.level:
+            d = np.asarray(g.direction, dtype=float)
+            d = d / np.linalg.norm(d)
+            base = np.asarray(g.base, dtype=float)
+            ns = max(int(g.length / (0.25 * G.h)) + 1, 2)
+            s = np.linspace(0.0, g.length, ns)
+            f = self._fill(base + s[:, None] * d)
+            above = np.nonzero((f[:-1] >= 0.5) & (f[1:] < 0.5))[0]
+            if len(above) == 0:
+                out[g.name] = float("nan") if f.max() < 0.5 else float(g.length)
+                continue
+            k = above[-1]
+            a, b = s[k], s[k + 1]
+            for _ in range(30):  # bisection on f(s) = 1/2, as gauges.py
+                mid = 0.5 * (a + b)
+                if self._fill((base + mid * d)[None, :])[0] >= 0.5:
+                    a = mid
+                else:
+                    b = mid
+            out[g.name] = float(0.5 * (a + b))
+        return out
+
+    # -- gathering (output, restart, scene samples) ------------------------------------------
+    def _gather_by_gid(self, st: dict) -> dict | None:
+        """Per-row arrays of every rank, concatenated on rank 0 in global-id order."""
+        parts = self.comm.gather(st, root=0)
+        if self.rank != 0:
+            return None
+        out = {k: np.concatenate([p[k] for p in parts]) for k in st}
+        gid_key = next(k for k in st if k.endswith("gid"))
+        order = np.argsort(out[gid_key], kind="stable")
+        return {k: v[order] for k, v in out.items()}
+
+    def gather_fields(self, names) -> dict | None:
+        """{name: array} of the local rows of every rank on rank 0 (None elsewhere), gid order."""
+        n = self.P.n_local
+        return self._gather_by_gid({k: getattr(self.P, k)[:n].copy() for k in set(names) | {"gid"}})
+
+    def _scalars(self) -> dict:
+        return dict(t=np.array(self.t), steps=np.array(self.steps), dt=np.array(self.dt),
+                    dt_first=np.array(self.dt_first))
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The full state on rank 0 (rows in gid order, the keys of a serial state); rank > 0
+        gets the scalars only. Collective."""
+        self.search.x_build = np.zeros((0, 3))
+        rows = self._gather_by_gid(self.P.state())
+        st = self._scalars()
+        if rows is not None:
+            st.update(rows)
+        return st
+
+    def last_good_state(self) -> dict:
+        st = FluidSolver.last_good_state(self)
+        rows = self._gather_by_gid({k: v for k, v in st.items() if k.startswith("p_")})
+        out = {k: v for k, v in st.items() if not k.startswith("p_")}
+        if rows is not None:
+            out.update(rows)
+        return out
+
+    def load_state(self, st: dict[str, np.ndarray]) -> None:
+        """Restore a full state (of any rank count, or serial) given on every rank."""
+        n = len(st["p_gid"])
+        rows = np.arange(self.rank, n, self.ranks)
+        sub = {k: (v[rows] if k.startswith("p_") else v) for k, v in st.items()}
+        super().load_state(sub)
+        self.search.decomposed = False  # new cuts from the loaded positions at the next build
+
+    def gathered_particles(self) -> Particles | None:
+        """Every particle in one serial Particles object on rank 0 (None elsewhere). Collective."""
+        rows = self._gather_by_gid(self.P.state())
+        if rows is None:
+            return None
+        Q = Particles(len(rows["p_gid"]), xsph="dx_xsph" in self.P.names)
+        Q.load_state(rows)
+        return Q
+
+    @contextlib.contextmanager
+    def serial_view(self):
+        """Collective. On rank 0: a serial FluidSolver over a gathered copy of every particle
+        (for scene code written for one process); None on the other ranks."""
+        Q = self.gathered_particles()
+        if Q is None:
+            yield None
+            return
+        shadow = FluidSolver.__new__(FluidSolver)
+        shadow.__dict__.update(self.__dict__)
+        shadow.P = Q
+        shadow.search = NeighbourSearch(self.search.support, self.search.skin, self.cfg.periodic)
+        shadow.search.build(Q)
+        shadow._alloc_scratch()
+        shadow.update_pressure()
+        yield shadow

@@ -1,0 +1,153 @@
+"""The fluid over MPI ranks (fluid/parallel.py): pytest starts mpiexec (tests/fluid/parallel_driver.py).
+
+Same trajectories on 1, 2, 3 ranks (by global id, after 200 steps of a dam break, with
+migration); count and mass conserved under migration through periodic faces; lists and halo
+copies right at subdomain corners (brute force); rebalancing triggers and changes nothing;
+restart on another rank count; a failing rank ends the run within seconds with its message;
+``mpiexec -n 2 python -m cases run dam-break`` agrees with the serial run.
+"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+DRIVER = str(Path(__file__).with_name("parallel_driver.py"))
+MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
+
+pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec")
+
+
+def env():
+    e = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_NUM_THREADS="1", OMP_WAIT_POLICY="PASSIVE")
+    return e
+
+
+def mpirun(n, *args, timeout=90, check=True):
+    cmd = [MPIEXEC, "-n", str(n), sys.executable, *map(str, args)]
+    r = subprocess.run(cmd, cwd=ROOT, env=env(), capture_output=True, text=True, timeout=timeout)
+    if check and r.returncode != 0:
+        raise AssertionError(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
+    return r
+
+
+def driver(n, what, out, **opts):
+    mpirun(n, DRIVER, what, out, *(f"{k}={v}" for k, v in opts.items()))
+    with np.load(out) as f:
+        return {k: f[k] for k in f.files}
+
+
+def stats(r):
+    return json.loads(str(r["stats"]))
+
+
+A = 0.05715
+
+
+@pytest.fixture(scope="module")
+def dam_ref(tmp_path_factory):
+    """1 rank, 200 steps (the reference of the trajectory and rebalancing tests)."""
+    return driver(1, "dambreak", tmp_path_factory.mktemp("par") / "r1.npz", steps=200)
+
+
+def test_dam_break_same_trajectories_on_1_2_3_ranks(dam_ref, tmp_path):
+    # slabs cut through the water column, so particles migrate while it collapses
+    r2 = driver(2, "dambreak", tmp_path / "r2.npz", steps=200, cuts=0.6 * A)
+    r3 = driver(3, "dambreak", tmp_path / "r3.npz", steps=200, method="rcb")
+    for r in (r2, r3):
+        assert np.array_equal(r["p_gid"], dam_ref["p_gid"])
+        assert float(r["t"]) == float(dam_ref["t"]) and int(r["steps"]) == 200
+        for f in ("p_x", "p_v", "p_rho", "p_p"):
+            assert np.max(np.abs(r[f] - dam_ref[f])) <= 1e-10 * max(1.0, np.max(np.abs(dam_ref[f]))), f
+    assert sum(s["migrated_later"] for s in stats(r2)) > 0, "no particle crossed the cut"
+    assert all(s["n_halo"] > 0 for s in stats(r2) + stats(r3))
+
+
+def test_serial_solver_agrees_to_round_off(dam_ref):
+    from cases.scenes import get
+    sc = get("dam-break")
+    S = sc.build(sc.resolve({"dx": A / 16, "t_end": 1.0})).solver
+    for _ in range(200):
+        S.step()
+    st = S.state()
+    o = np.argsort(st["p_gid"])
+    assert np.max(np.abs(st["p_x"][o] - dam_ref["p_x"])) < 1e-10
+    assert np.max(np.abs(st["p_v"][o] - dam_ref["p_v"])) < 1e-10
+
+
+def test_periodic_migration_conserves_count_and_mass(tmp_path):
+    r1 = driver(1, "periodic", tmp_path / "p1.npz", steps=120)
+    r3 = driver(3, "periodic", tmp_path / "p3.npz", steps=120, method="slabs")
+    info = json.loads(str(r3["info"]))
+    assert set(info["counts"]) == {info["n0"]} == {480}
+    assert np.allclose(info["masses"], info["m0"], rtol=1e-13, atol=0)
+    assert np.array_equal(np.sort(r3["p_gid"]), np.arange(480))  # every particle once
+    assert sum(s["migrated_later"] for s in stats(r3)) > 20
+    # rows left through the periodic faces and came back wrapped
+    assert r3["p_x"][:, 0].min() < 0.005 and r3["p_x"][:, 0].max() > 0.235
+    for f in ("p_x", "p_v", "p_rho"):
+        assert np.max(np.abs(r3[f] - r1[f])) <= 1e-10 * max(1.0, np.max(np.abs(r1[f])))
+
+
+def test_halo_copies_at_subdomain_corners(tmp_path):
+    # 4 ranks in 2D: a 2 x 2 grid of boxes, periodic in x and y (corners across the faces too)
+    r = driver(4, "corners", tmp_path / "c.npz", steps=15)
+    boxes = r["boxes"]
+    assert len({tuple(b[0, :2]) for b in boxes}) == 4  # really four corner-sharing boxes
+    assert int(r["bad_lists"]) == 0 and int(r["bad_ghosts"]) == 0
+
+
+def test_rebalancing_triggers_and_keeps_results(dam_ref, tmp_path):
+    # a bad start: rank 0 owns the strip x < 0.1 a only; threshold 10 %
+    r = driver(2, "dambreak", tmp_path / "rb.npz", steps=200, cuts=0.1 * A, threshold=0.1)
+    st = stats(r)
+    assert st[0]["rebalances"] >= 1
+    assert st[0]["imbalance"] <= 0.1
+    for f in ("p_x", "p_v", "p_rho"):
+        assert np.max(np.abs(r[f] - dam_ref[f])) <= 1e-10 * max(1.0, np.max(np.abs(dam_ref[f])))
+
+
+def test_restart_on_another_rank_count(tmp_path):
+    rf = tmp_path / "state100.npz"
+    full = driver(2, "dambreak", tmp_path / "a.npz", steps=160, restart_at=80, restart_file=rf)
+    cont = driver(3, "dambreak", tmp_path / "b.npz", steps=80, load=rf)
+    assert int(cont["steps"]) == 160
+    for f in ("p_x", "p_v", "p_rho"):
+        assert np.max(np.abs(cont[f] - full[f])) <= 1e-10 * max(1.0, np.max(np.abs(full[f])))
+
+
+def test_a_failing_rank_ends_every_rank_with_its_message(tmp_path):
+    t0 = time.perf_counter()
+    r = mpirun(3, DRIVER, "fail", tmp_path / "f.npz", "rank=1", timeout=60, check=False)
+    wall = time.perf_counter() - t0
+    assert r.returncode != 0
+    assert "injected failure on rank 1" in r.stderr
+    assert "rank 1 of 3 failed" in r.stderr
+    assert wall < 40  # (start-up and compilation included; the abort itself takes < 1 s)
+
+
+def test_cli_run_on_two_ranks_matches_serial(tmp_path):
+    sets = ["--set", f"dx={A / 10}", "--set", "t_end=0.03", "--set", "output_dt=0.015",
+            "--set", "sample_dt=0.005", "--set", "restart_dt=0.015", "--quiet"]
+    r = mpirun(2, "-m", "cases", "run", "dam-break", "--out", tmp_path / "par", *sets, timeout=120)
+    assert r.stdout.count("dam-break:") == 1  # rank 0 prints
+    s = subprocess.run([sys.executable, "-m", "cases", "run", "dam-break", "--out", tmp_path / "ser", *sets],
+                       cwd=ROOT, env=env(), capture_output=True, text=True, timeout=120)
+    assert s.returncode == 0, s.stderr
+    sp = json.loads((tmp_path / "par" / "summary.json").read_text())
+    ss = json.loads((tmp_path / "ser" / "summary.json").read_text())
+    assert sp["ranks"] == 2 and ss["ranks"] == 1
+    assert sp["particles"] == ss["particles"] and sp["steps"] == ss["steps"]
+    for k, v in ss["metrics"].items():
+        assert abs(sp["metrics"][k] - v) <= 1e-10 * max(1.0, abs(v)), k
+    fp = np.loadtxt(tmp_path / "par" / "front.csv", delimiter=",", skiprows=1)
+    fs = np.loadtxt(tmp_path / "ser" / "front.csv", delimiter=",", skiprows=1)
+    assert fp.shape == fs.shape and np.allclose(fp, fs, rtol=1e-10, atol=1e-12)
+    assert (tmp_path / "par" / "particles.pvd").exists()
+    assert (tmp_path / "par" / "restart.npz").exists()
