@@ -190,13 +190,15 @@ def _project2(p0, p1, xa, xb):
 
 @njit(cache=True)
 def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, zeta_w,
-               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, prev, nxt):
+               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, prev, nxt, k_nodes):
     """Penalty node-to-segment contact (module docstring) for rows r0 <= i < r1 (fluid
     kind only). Adds F_i / m_i to a_out[i] and -F_i to f_nodes (3 components, z = 0).
     stats: [0] contacts, [1] max delta / h_c, [2] particles behind a one-sided face,
     [3] sum of |F| [N]. Returns nothing; w2 = omega_c^2, zeta_w = 2 zeta omega_c.
     prev[f] / nxt[f]: the face ending at faces[f, 0] / starting at faces[f, 1] (-1: free end);
-    vertex contacts (module docstring) add to stats[0] and stats[3] in _vertex_2d."""
+    vertex contacts (module docstring) add to stats[0] and stats[3] in _vertex_2d.
+    k_nodes (n_nodes, 9): adds each active spring's stiffness m_i omega_c^2 u u^T to its nodes
+    with the weights of q (the lumped contact stiffness the sub-cycled structure uses)."""
     ncont = 0
     dmax = 0.0
     behind = 0
@@ -216,12 +218,12 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             s, d, nx, ny, L = _project2(x[i, 0], x[i, 1], xn[a], xn[b])
             if s < 0.0:
                 _vertex_2d(i, f, a, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2, zeta_w,
-                           a_out, f_nodes, stats)
+                           a_out, f_nodes, stats, k_nodes)
                 continue
             if s >= 1.0:
                 if nxt[f] < 0:   # free end b: its vertex region
                     _vertex_2d(i, f, b, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2, zeta_w,
-                               a_out, f_nodes, stats)
+                               a_out, f_nodes, stats, k_nodes)
                 continue
             sgn = 1.0
             if two_sided[f]:
@@ -258,6 +260,9 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             f_nodes[a, 1] -= (1.0 - s) * Fy + g * ny
             f_nodes[b, 0] -= s * Fx - g * nx
             f_nodes[b, 1] -= s * Fy - g * ny
+            kk = m[i] * w2
+            _add_k2(k_nodes, a, (1.0 - s) * kk, ux, uy)
+            _add_k2(k_nodes, b, s * kk, ux, uy)
             ncont += 1
             fsum += abs(F)
             if delta / hc > dmax:
@@ -268,8 +273,17 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
     stats[3] += fsum
 
 @njit(cache=True)
+def _add_k2(k_nodes, a, k, ux, uy):
+    """k_nodes[a] += k u u^T (2D entries of the row-major 3 x 3 tensor)."""
+    k_nodes[a, 0] += k * ux * ux
+    k_nodes[a, 1] += k * ux * uy
+    k_nodes[a, 3] += k * uy * ux
+    k_nodes[a, 4] += k * uy * uy
+
+
+@njit(cache=True)
 def _vertex_2d(i, f, a, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2, zeta_w,
-               a_out, f_nodes, stats):
+               a_out, f_nodes, stats, k_nodes):
     """Penalty against node a in its vertex region (module docstring). Called for face f with
     the particle beyond its node a (a = faces[f, 0], or a free end faces[f, 1])."""
     g = prev[f] if a == faces[f, 0] else -1
@@ -302,6 +316,7 @@ def _vertex_2d(i, f, a, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2,
     F = m[i] * acc
     f_nodes[a, 0] -= F * ux
     f_nodes[a, 1] -= F * uy
+    _add_k2(k_nodes, a, m[i] * w2, ux, uy)
     stats[0] += 1
     stats[3] += abs(F)
     if (hc - r) / hc > stats[1]:
@@ -310,7 +325,7 @@ def _vertex_2d(i, f, a, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2,
 
 @njit(cache=True)
 def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, zeta_w,
-               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats):
+               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, k_nodes):
     """Penalty node-to-triangle contact; as penalty_2d with barycentric weights. The force is
     along n and p - q is along n, so force and moment are conserved without a couple."""
     ncont = 0
@@ -386,6 +401,13 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
                 f_nodes[ia, k] -= wa * F * uk
                 f_nodes[ib, k] -= wb * F * uk
                 f_nodes[ic, k] -= wc * F * uk
+            kk = m[i] * w2
+            for k in range(3):
+                for l in range(3):
+                    ukl = kk * (nx, ny, nz)[k] * (nx, ny, nz)[l]
+                    k_nodes[ia, 3 * k + l] += wa * ukl
+                    k_nodes[ib, 3 * k + l] += wb * ukl
+                    k_nodes[ic, 3 * k + l] += wc * ukl
             ncont += 1
             fsum += abs(F)
             if delta / hc > dmax:
@@ -398,7 +420,7 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
 
 @njit(cache=True)
 def tied_2d(x, v, m, row_of_gid, r0, r1, tie_gid, tie_face, tie_s, tie_d, xn, vn, faces,
-            w2, zeta_w, a_out, f_nodes):
+            w2, zeta_w, a_out, f_nodes, k_nodes):
     """Tied contact springs (2D): particle gid g is pulled to q(s0) + d0 n of its face,
     F = m (-omega_c^2 (p - p*) - 2 zeta omega_c (v - v_q)); reaction to the nodes with
     weights (1 - s0, s0) plus the couple that conserves the moment. Rows r0 <= i < r1."""
@@ -433,6 +455,11 @@ def tied_2d(x, v, m, row_of_gid, r0, r1, tie_gid, tie_face, tie_s, tie_d, xn, vn
         f_nodes[a, 1] -= (1.0 - s) * Fy + g * ny
         f_nodes[b, 0] -= s * Fx - g * nx
         f_nodes[b, 1] -= s * Fy - g * ny
+        kk = m[i] * w2   # isotropic spring: k I with the weights of q
+        k_nodes[a, 0] += (1.0 - s) * kk
+        k_nodes[a, 4] += (1.0 - s) * kk
+        k_nodes[b, 0] += s * kk
+        k_nodes[b, 4] += s * kk
 
 
 @njit(cache=True)
@@ -546,30 +573,37 @@ class Contact:
         return len(gids)
 
     # -- forces ---------------------------------------------------------------------------
-    def compute(self, P, xn3, vn3, a_out, f_nodes, rows=None, dt_cross: float = 0.0, check: bool = True) -> None:
+    def compute(self, P, xn3, vn3, a_out, f_nodes, rows=None, dt_cross: float = 0.0, check: bool = True,
+                k_nodes=None) -> None:
         """Contact accelerations of particle rows [r0, r1) (default all local rows) into
         a_out (added), reactions into f_nodes (added); xn3, vn3 (n_nodes, 3) node positions
         and velocities; dt_cross > 0 also counts crossings of the last drift (2D); check: stop
-        (StabilityError) when a particle is 90 % of the way through the contact layer."""
+        (StabilityError) when a particle is 90 % of the way through the contact layer;
+        k_nodes (n_nodes, 9), if given: the lumped contact stiffness of each node (added;
+        sum over its active springs of w m_i omega_c^2 u u^T, row-major 3 x 3) [N/m]."""
         n = P.n_local
         r0, r1 = (0, n) if rows is None else rows
+        if k_nodes is None:
+            if getattr(self, "_k_scratch", None) is None or self._k_scratch.shape[0] != xn3.shape[0]:
+                self._k_scratch = np.zeros((xn3.shape[0], 9))
+            k_nodes = self._k_scratch
         self.grid.build(xn3, self.dim)
         g = self.grid
         self.stats[:] = 0.0
         if self.dim == 2:
             penalty_2d(P.x, P.v, P.m, P.kind, r0, r1, xn3, vn3, self.faces, self.two_sided, self.hc, self.depth,
                        self.w2, self.zeta_w, g.lo, g.inv_cell, g.ncell, g.start, g.items, a_out, f_nodes,
-                       self.stats, self.prev, self.nxt)
+                       self.stats, self.prev, self.nxt, k_nodes)
         else:
             penalty_3d(P.x, P.v, P.m, P.kind, r0, r1, xn3, vn3, self.faces, self.two_sided, self.hc, self.depth,
                        self.w2, self.zeta_w, g.lo, g.inv_cell, g.ncell, g.start, g.items, a_out, f_nodes,
-                       self.stats)
+                       self.stats, k_nodes)
         if self.ties is not None and len(self.ties[0]):
             self.row_of_gid[:] = -1
             self.row_of_gid[P.gid[:n]] = np.arange(n)
             tg, tf, ts, td = self.ties
             tied_2d(P.x, P.v, P.m, self.row_of_gid, r0, r1, tg, tf, ts, td, xn3, vn3, self.faces,
-                    self.w2, self.zeta_w, a_out, f_nodes)
+                    self.w2, self.zeta_w, a_out, f_nodes, k_nodes)
         if check and self.stats[1] > 0.9 * (1.0 + self.depth / self.hc):
             raise StabilityError(
                 f"contact: a particle penetrated {self.stats[1] * self.hc:.3e} m into a face (contact "

@@ -5,10 +5,20 @@ One coupling window [t^n, t^n+1] (structure first, conventional serial staggered
 1. the structure reads the nodal contact forces F^n (computed by the fluid at t^n);
 2. every side proposes its limit and all agree dt = min(fluid CFL/force limit, contact
    limit (coupling/contact.py), structure stable dt when not sub-cycling, dt_max);
-3. the structure advances over dt with F^n held fixed, in k = ceil(dt / dt_stable) sub-steps
-   of dt / k (sub-cycling), and sends the interface positions x^{n+1} and the secant
-   velocities (x^{n+1} - x^n) / dt, i.e. the interface moves linearly in time over the
-   window (the fluid samples that motion at t^{n+1}, where its forces are evaluated);
+3. the structure advances over dt in k sub-steps of dt / k (sub-cycling), and sends the
+   interface positions x^{n+1} and the secant velocities (x^{n+1} - x^n) / dt, i.e. the
+   interface moves linearly in time over the window (the fluid samples that motion at
+   t^{n+1}, where its forces are evaluated). Within the window the nodal contact force is
+   F_a(x) = F_a^n - K_a^n (x_a - x_a^n) (zero where it would reverse, F_a(x) . F_a^n < 0):
+   K_a^n (the fluid's "Stiffness") is the lumped stiffness of node a's contact springs,
+   sum of w m_i omega_c^2 u u^T, with the particles held where they were at t^n. Holding
+   F^n fixed instead (impulse sub-cycling) is unstable for a light structure (a membrane
+   of 1/100 the water's density: its nodes, 1/250 of a particle's mass, ring on the contact
+   springs between the fluid's force updates; tests/cases/test_coupled_scenes.py). The
+   sub-step includes the contact springs:
+       dt / k <= safety 2 / sqrt(omega_s^2 + max_a lambda_max(K_a) / M_a),
+   omega_s = 2 safety / (structure stable dt), M_a the node's translational mass; with
+   k = 1 the force is F^n exactly;
 4. the fluid steps to t^{n+1}; its force hook computes the contact forces at the particle
    positions x_i^{n+1} against the faces at x^{n+1}, adds them to the particle
    accelerations and the reactions to F^{n+1}, which go to the structure.
@@ -27,6 +37,21 @@ import numpy as np
 from .contact import Contact, ContactConfig
 from .participant import Participant
 from .transport import InMemoryTransport
+
+
+def fluid_internal_energy(rho: np.ndarray, cfg) -> np.ndarray:
+    """Specific internal energy e(rho) = int_rho0^rho p(r) / r^2 dr [J/kg] of the fluid's EOS
+    (fluid/eos.py; the p_min cut-off is not applied):
+    linear p = p0 + c0^2 (rho - rho0): e = p0 (1/rho0 - 1/rho) + c0^2 (ln(rho/rho0) + rho0/rho - 1);
+    Tait p = p0 + B ((rho/rho0)^gamma - 1), B = rho0 c0^2 / gamma:
+    e = B ((rho/rho0)^(gamma-1) - 1) / (rho0 (gamma - 1)) + (p0 - B) (1/rho0 - 1/rho)."""
+    rho = np.asarray(rho, dtype=float)
+    r0, c0, p0 = cfg.rho0, cfg.c0, cfg.p0
+    if cfg.eos == "linear":
+        return p0 * (1.0 / r0 - 1.0 / rho) + c0 * c0 * (np.log(rho / r0) + r0 / rho - 1.0)
+    g = cfg.gamma
+    B = r0 * c0 * c0 / g
+    return B * ((rho / r0) ** (g - 1.0) - 1.0) / (r0 * (g - 1.0)) + (p0 - B) * (1.0 / r0 - 1.0 / rho)
 
 
 def interface_masses(s, nodes: np.ndarray) -> np.ndarray:
@@ -71,17 +96,41 @@ class StructureSide:
     def limit(self) -> float:
         return math.inf if self.subcycle else self.s.stable_dt()
 
-    def solve(self, dt: float, F: np.ndarray):
+    def substep_limit(self, K: np.ndarray | None) -> float:
+        """The sub-step bound of the module docstring [s] (inf: no limit)."""
+        s = self.s
+        sdt = s.stable_dt()
+        w2 = (2.0 * s.safety / sdt) ** 2 if math.isfinite(sdt) else 0.0
+        if K is not None and K.size:
+            d = s.dim
+            Kd = K.reshape(-1, 3, 3)[:, :d, :d]
+            lam = np.linalg.eigvalsh(0.5 * (Kd + Kd.transpose(0, 2, 1)))[:, -1]
+            ok = np.isfinite(self.mass) & (lam > 0)
+            if ok.any():
+                w2 += float(np.max(lam[ok] / self.mass[ok]))
+        return s.safety * 2.0 / math.sqrt(w2) if w2 > 0 else math.inf
+
+    def solve(self, dt: float, F: np.ndarray, K: np.ndarray | None = None):
         t0 = time.perf_counter()
         s = self.s
-        f = np.zeros((s.n_nodes, s.dim))
-        f[self.nodes] = F[:, :s.dim]
+        d = s.dim
+        f = np.zeros((s.n_nodes, d))
+        F = F[:, :d]
+        f[self.nodes] = F
         s.set_external_forces(f)
         x0 = s.x[self.nodes].copy()
-        sdt = s.stable_dt()
-        k = 1 if not math.isfinite(sdt) else max(1, math.ceil(dt / sdt * (1.0 - 1e-12)))
+        hmax = self.substep_limit(K) if self.subcycle else math.inf
+        k = 1 if not math.isfinite(hmax) else max(1, math.ceil(dt / hmax * (1.0 - 1e-12)))
         h = dt / k
-        for _ in range(k):
+        Kd = K.reshape(-1, 3, 3)[:, :d, :d] if K is not None else None
+        live = None if Kd is None else np.abs(Kd).reshape(len(Kd), -1).max(axis=1) > 0
+        for j in range(k):
+            if j > 0 and live is not None and live.any():
+                du = s.x[self.nodes[live]] - x0[live]
+                fl = F[live] - np.einsum("aij,aj->ai", Kd[live], du)
+                fl[np.einsum("ai,ai->a", fl, F[live]) < 0.0] = 0.0   # no reversal (no adhesion)
+                f[self.nodes[live]] = fl
+                s.set_external_forces(f)
             s.advance(h)
         self.substeps = k
         self.v_secant = self._pad((s.x[self.nodes] - x0) / dt)
@@ -99,6 +148,7 @@ class FluidSide:
         self.xn = np.ascontiguousarray(x0, dtype=float).copy()
         self.vn = np.ascontiguousarray(v0, dtype=float).copy()
         self.f_nodes = np.zeros((n_if, 3))
+        self.k_nodes = np.zeros((n_if, 9))
         self.a_c = np.zeros((solver.P.capacity, 3))
         self.wall_contact = 0.0
         if contact.cfg.tie_dist > 0:
@@ -119,8 +169,9 @@ class FluidSide:
         ac = self.a_c[:n]
         ac[:] = 0.0
         self.f_nodes[:] = 0.0
+        self.k_nodes[:] = 0.0
         dt_cross = solver.dt if solver.steps > 0 or getattr(self, "_stepping", False) else 0.0
-        self.contact.compute(P, self.xn, self.vn, ac, self.f_nodes, self.rows(n), dt_cross)
+        self.contact.compute(P, self.xn, self.vn, ac, self.f_nodes, self.rows(n), dt_cross, k_nodes=self.k_nodes)
         self.tr.fluid_sum(ac)
         P.a[:n] += ac
         self.wall_contact += time.perf_counter() - t0
@@ -190,6 +241,7 @@ class Coupled:
             self.F = FluidSide(fluid_solver, self.contact, tr, self.n_if,
                                self.pf.initial_data("Position"), self.pf.initial_data("Velocity"))
             self.pf.write_data("Force", self.F.f_nodes)
+            self.pf.write_data("Stiffness", self.F.k_nodes)
             self.pf.initial_forces()
         else:
             self.contact = None
@@ -211,6 +263,7 @@ class Coupled:
         F_in = None
         if self.ps is not None:
             F_in = self.ps.read_data("Force").copy()
+            K_in = self.ps.read_data("Stiffness").copy()
             self.ps.propose_time_step(min(self.S.limit(), self.dt_max))
         if self.pf is not None:
             self.pf.propose_time_step(min(self.F.limit(), self.dt_max))
@@ -220,7 +273,7 @@ class Coupled:
                                f"(no fluid, structure or contact limit); set dt_max")
         t1 = time.perf_counter()
         if self.S is not None:
-            x, v = self.S.solve(dt, F_in)
+            x, v = self.S.solve(dt, F_in, K_in)
             self.ps.write_data("Position", x)
             self.ps.write_data("Velocity", v)
             t2 = time.perf_counter()
@@ -236,6 +289,7 @@ class Coupled:
             c0 = self.F.wall_contact
             self.F.step(dt, xn, vn)
             self.pf.write_data("Force", self.F.f_nodes)
+            self.pf.write_data("Stiffness", self.F.k_nodes)
             t3 = time.perf_counter()
             self.pf.advance(dt)
             t4 = time.perf_counter()
@@ -259,6 +313,35 @@ class Coupled:
         w = self.wall
         tot = sum(w.values())
         return (w["contact"] + w["exchange"]) / tot if tot > 0 else 0.0
+
+    def energies(self) -> dict:
+        """Mechanical energies [J] (per unit width in 2D) of this process's sides:
+        fluid kinetic sum m v^2 / 2, gravity sum m g y (y: the 'up' axis), internal sum m e(rho)
+        with e = int_rho0^rho p / rho'^2 drho' of the EOS (fluid_internal_energy); structure
+        kinetic and strain energy of its last step (structure energy account) and gravity
+        -sum m_a g . x_a. 'total' sums them; the contact springs' energy is not in it (it is
+        held only while particles are inside the contact layer)."""
+        out = {}
+        if self.F is not None:
+            S = self.fluid_solver
+            P, cfg = S.P, S.cfg
+            n = P.n_local
+            f = P.kind[:n] == 0
+            m, v, rho = P.m[:n][f], P.v[:n][f], P.rho[:n][f]
+            out["fluid_kinetic"] = float(0.5 * np.sum(m * np.einsum("ij,ij->i", v, v)))
+            out["fluid_gravity"] = float(cfg.g * np.sum(m * P.x[:n][f][:, cfg.up]))
+            out["fluid_internal"] = float(np.sum(m * fluid_internal_energy(rho, cfg)))
+        if self.S is not None:
+            s = self.structure
+            ke = ie = 0.0
+            if getattr(s.energy, "E0", None) is not None:
+                _, ke, ie = s.energy.last[:3]
+            mn = s.m_nodal.reshape(-1, s.ndn)[:, :s.dim]
+            out["structure_kinetic"] = float(ke)
+            out["structure_internal"] = float(ie)
+            out["structure_gravity"] = float(-np.sum(mn * s.x * np.asarray(s.gravity)[:s.dim]))
+        out["total"] = float(sum(out.values()))
+        return out
 
     def net_force_error(self) -> float:
         """|sum of particle contact forces + sum of nodal reactions| / sum |F| of the last

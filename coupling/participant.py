@@ -16,7 +16,9 @@ preCICE transport could replace ours behind the same calls)::
 Data on the interface mesh (one vertex per interface node, ids 0..n-1): the structure writes
 "Position", "Velocity" (n, 3) at the end of its window (explicit staggered, structure first);
 the fluid writes "Force" (n, 3) [N], its part of the nodal contact forces (conservative
-mapping: the nodal forces are the exact reactions of the particle forces). A read returns
+mapping: the nodal forces are the exact reactions of the particle forces), and "Stiffness"
+(n, 9) [N/m], the lumped contact stiffness of each node (row-major 3 x 3; the sub-cycled
+structure updates the contact force with it between fluid steps); both travel in one message. A read returns
 the partner's latest write: the exchange happens in the writer's ``advance`` and the
 reader's first ``read_data`` of the window.
 """
@@ -34,8 +36,9 @@ class Participant:
         self.n = int(n_vertices)
         # motion message: positions, velocities (n, 3) each, packed
         self._motion = np.zeros((2, self.n, 3))
-        self._force = np.zeros((self.n, 3))
-        self._force_in = np.zeros((self.n, 3))
+        # force message: Force (n, 3) and Stiffness (n, 9), packed
+        self._force = np.zeros((self.n, 12))
+        self._force_in = np.zeros((self.n, 12))
         self._fresh_motion = False
         self._fresh_force = False
         self.mass = None
@@ -80,6 +83,8 @@ class Participant:
             self._motion[1, :, :v.shape[1]] = v
         elif name == "Force" and self.name == "Fluid":
             self._force[:, :v.shape[1]] = v
+        elif name == "Stiffness" and self.name == "Fluid":
+            self._force[:, 3:12] = v.reshape(self.n, 9)
         else:
             raise ValueError(f"participant {self.name} cannot write {name!r}")
 
@@ -88,11 +93,11 @@ class Participant:
             if not self._fresh_motion:
                 self._exchange_motion(False)
             return self._motion[0 if name == "Position" else 1]
-        if self.name == "Structure" and name == "Force":
+        if self.name == "Structure" and name in ("Force", "Stiffness"):
             if not self._fresh_force:
                 self._force_in = self.tr.forces(self._force_in, sender=False)
                 self._fresh_force = True
-            return self._force_in
+            return self._force_in[:, :3] if name == "Force" else self._force_in[:, 3:12]
         if name == "Mass":
             return self.mass
         raise ValueError(f"participant {self.name} cannot read {name!r}")

@@ -28,38 +28,31 @@ GAUGE = int(Kind.GAUGE)
 
 
 @njit(cache=True)
-def _pressure_average(q, start, rows, x, p, m, rho, kind, kernel_id, h, s, out):
+def _gauge_sums(q, start, rows, x, p, m, rho, kind, n_rows, kernel_id, h, s, fill_mode, num, den):
+    """Per point g, sums over the rows j < n_rows of its list: pressure gauge (fill_mode False,
+    rows not GAUGE) num = sum p_j W V_j, den = sum W V_j; fill (FLUID rows) num = sum W V_j.
+    Partial sums, so that they can also be added over MPI ranks (parallel.py)."""
     inv_h = 1.0 / h
     for g in range(q.shape[0]):
-        num = 0.0
-        den = 0.0
+        a = 0.0
+        b = 0.0
         for k in range(start[g], start[g + 1]):
             j = rows[k]
-            if kind[j] == GAUGE:
+            if j >= n_rows:
+                continue
+            if fill_mode:
+                if kind[j] != FLUID:
+                    continue
+            elif kind[j] == GAUGE:
                 continue
             d0 = q[g, 0] - x[j, 0]
             d1 = q[g, 1] - x[j, 1]
             d2 = q[g, 2] - x[j, 2]
             wj = w(kernel_id, math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, s) * m[j] / rho[j]
-            num += p[j] * wj
-            den += wj
-        out[g] = num / den if den > 0.0 else 0.0
-
-
-@njit(cache=True)
-def _fill(q, start, rows, x, m, rho, kind, kernel_id, h, s, out):
-    inv_h = 1.0 / h
-    for g in range(q.shape[0]):
-        f = 0.0
-        for k in range(start[g], start[g + 1]):
-            j = rows[k]
-            if kind[j] != FLUID:
-                continue
-            d0 = q[g, 0] - x[j, 0]
-            d1 = q[g, 1] - x[j, 1]
-            d2 = q[g, 2] - x[j, 2]
-            f += w(kernel_id, math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, s) * m[j] / rho[j]
-        out[g] = f
+            a += wj if fill_mode else p[j] * wj
+            b += wj
+        num[g] = a
+        den[g] = b
 
 
 @dataclass
@@ -102,39 +95,48 @@ class Gauges:
     def points(self, t: float) -> np.ndarray:
         return np.array([g.position(t) for g in self.pressure]).reshape(-1, 3)
 
-    def sample(self, P, search, t: float) -> dict[str, float]:
+    def _sums(self, pts, radius, h, fill_mode, P, search, xs, n_rows):
+        pts = np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 3)
+        start, rows = search.query_points(pts, radius, P.x, xs)
+        num = np.zeros(pts.shape[0])
+        den = np.zeros(pts.shape[0])
+        _gauge_sums(pts, start, rows, P.x, P.p, P.m, P.rho, P.kind, n_rows, self.kernel_id, h,
+                    sigma(self.kernel_id, self.dim, h), fill_mode, num, den)
+        return num, den
+
+    def sample(self, P, search, t: float, reduce=None, n_rows=None) -> dict[str, float]:
+        """Every gauge's value. ``reduce`` sums partial sums over processes (default: none)
+        and ``n_rows`` limits the sums to the rows this process owns (default: all rows)."""
+        reduce = reduce or (lambda a: a)
+        n_rows = P.n if n_rows is None else n_rows
         out: dict[str, float] = {}
         xs = search.gather(P.x)
         if self.pressure:
             q = self.points(t)
-            for g, qg in zip(self.pressure, q):
-                start, rows = search.query_points(qg[None, :], g.radius, P.x, xs)
-                hg = 0.5 * g.radius
-                val = np.zeros(1)
-                _pressure_average(qg[None, :], start, rows, P.x, P.p, P.m, P.rho, P.kind,
-                                  self.kernel_id, hg, sigma(self.kernel_id, self.dim, hg), val)
-                out[g.name] = float(val[0])
+            nd = np.zeros(2 * len(self.pressure))
+            for k, (g, qg) in enumerate(zip(self.pressure, q)):
+                num, den = self._sums(qg[None, :], g.radius, 0.5 * g.radius, False, P, search, xs, n_rows)
+                nd[2 * k], nd[2 * k + 1] = num[0], den[0]
+            nd = reduce(nd)
+            for k, g in enumerate(self.pressure):
+                out[g.name] = float(nd[2 * k] / nd[2 * k + 1]) if nd[2 * k + 1] > 0 else 0.0
+        fill = lambda pts: reduce(self._sums(pts, 2.0 * self.h, self.h, True, P, search, xs, n_rows)[0])
         for g in self.level:
-            out[g.name] = self.level_of(g, P, search, xs)
+            out[g.name] = self.level_of(g, fill)
         return out
 
-    def fill(self, pts: np.ndarray, P, search, xs=None) -> np.ndarray:
-        h = self.h
-        start, rows = search.query_points(pts, 2.0 * h, P.x, xs)
-        f = np.zeros(len(pts))
-        _fill(np.ascontiguousarray(pts), start, rows, P.x, P.m, P.rho, P.kind, self.kernel_id,
-              h, sigma(self.kernel_id, self.dim, h), f)
-        return f
+    def fill(self, pts: np.ndarray, P, search) -> np.ndarray:
+        """The fill sum_j V_j W at each point (all rows of this process)."""
+        return self._sums(pts, 2.0 * self.h, self.h, True, P, search, search.gather(P.x), P.n)[0]
 
-    def level_of(self, g: LevelGauge, P, search, xs=None) -> float:
+    def level_of(self, g: LevelGauge, fill) -> float:
+        """Largest s on the gauge's line where fill(points) crosses 1/2 (sampling, bisection)."""
         d = np.asarray(g.direction, dtype=float)
         d = d / np.linalg.norm(d)
         base = np.asarray(g.base, dtype=float)
         ns = max(int(g.length / (0.25 * self.h)) + 1, 2)
         s = np.linspace(0.0, g.length, ns)
-        if xs is None:
-            xs = search.gather(P.x)
-        f = self.fill(base + s[:, None] * d, P, search, xs)
+        f = fill(base + s[:, None] * d)
         above = np.nonzero((f[:-1] >= 0.5) & (f[1:] < 0.5))[0]
         if len(above) == 0:
             return float("nan") if f.max() < 0.5 else float(g.length)
@@ -142,8 +144,7 @@ class Gauges:
         a, b = s[k], s[k + 1]
         for _ in range(30):  # bisection on f(s) = 1/2
             mid = 0.5 * (a + b)
-            fm = self.fill((base + mid * d)[None, :], P, search, xs)[0]
-            if fm >= 0.5:
+            if fill((base + mid * d)[None, :])[0] >= 0.5:
                 a = mid
             else:
                 b = mid

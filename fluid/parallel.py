@@ -31,7 +31,6 @@ migration and the halo plan. See docs/parallel.md for the scaling model.
 from __future__ import annotations
 
 import contextlib
-import math
 import sys
 import time
 import traceback
@@ -41,13 +40,12 @@ from numba import njit, prange
 
 from .decomposition import Decomposition
 from .halo import Halo, migrate
-from .kernels import SUPPORT, sigma, w
+from .kernels import SUPPORT
 from .neighbours import NeighbourSearch
 from .particles import Kind, Particles
 from .solver import FluidSolver, StabilityError
 
 FLUID = int(Kind.FLUID)
-GAUGE = int(Kind.GAUGE)
 
 
 def default_comm():
@@ -99,33 +97,6 @@ def sort_lists_by_gid(nbr_start, nbr, gid, n):
         order = np.argsort(keys)
         for k in range(b - a):
             nbr[a + k] = seg[order[k]]
-
-
-@njit(cache=True)
-def _gauge_sums(q, start, rows, x, p, m, rho, kind, n_rows, kernel_id, h, s, fill_mode, num, den):
-    """Per point g: sums over local rows (< n_rows) of p_j W V_j and W V_j (pressure gauge:
-    rows not GAUGE), or of W V_j into num (fill: FLUID rows); gauges.py gives the formulas."""
-    inv_h = 1.0 / h
-    for g in range(q.shape[0]):
-        a = 0.0
-        b = 0.0
-        for k in range(start[g], start[g + 1]):
-            j = rows[k]
-            if j >= n_rows:
-                continue
-            if fill_mode:
-                if kind[j] != FLUID:
-                    continue
-            elif kind[j] == GAUGE:
-                continue
-            d0 = q[g, 0] - x[j, 0]
-            d1 = q[g, 1] - x[j, 1]
-            d2 = q[g, 2] - x[j, 2]
-            wj = w(kernel_id, math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, s) * m[j] / rho[j]
-            a += (wj if fill_mode else p[j] * wj)
-            b += wj
-        num[g] = a
-        den[g] = b
 
 
 def take_share(P: Particles, rank: int, size: int) -> Particles:
@@ -319,58 +290,13 @@ class ParallelSolver(FluidSolver):
         self.t_reduce += time.perf_counter() - t0
         return tot
 
-    def _sums(self, pts, radius, h, fill_mode):
-        P, S, G = self.P, self.search, self.gauges
-        pts = np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 3)
-        start, rows = S.query_points(pts, radius, P.x)
-        num = np.zeros(pts.shape[0])
-        den = np.zeros(pts.shape[0])
-        _gauge_sums(pts, start, rows, P.x, P.p, P.m, P.rho, P.kind, P.n_local, G.kernel_id, h,
-                    sigma(G.kernel_id, G.dim, h), fill_mode, num, den)
-        return num, den
-
-    def _fill(self, pts):
-        h = self.gauges.h
-        num, _ = self._sums(pts, 2.0 * h, h, True)
-        return self._root_sum(num)
-
     def sample_gauges(self) -> dict[str, float]:
         """gauges.py's gauges with the kernel sums taken over the local rows of every rank."""
-        G = self.gauges
-        if G is None:
+        if self.gauges is None:
             return {}
         self.update_pressure()
-        out: dict[str, float] = {}
-        if G.pressure:
-            q = G.points(self.t)
-            nd = np.zeros(2 * len(G.pressure))
-            for k, (g, qg) in enumerate(zip(G.pressure, q)):
-                num, den = self._sums(qg[None, :], g.radius, 0.5 * g.radius, False)
-                nd[2 * k], nd[2 * k + 1] = num[0], den[0]
-            nd = self._root_sum(nd)
-            for k, g in enumerate(G.pressure):
-                out[g.name] = float(nd[2 * k] / nd[2 * k + 1]) if nd[2 * k + 1] > 0 else 0.0
-        for g in G.level:
-            d = np.asarray(g.direction, dtype=float)
-            d = d / np.linalg.norm(d)
-            base = np.asarray(g.base, dtype=float)
-            ns = max(int(g.length / (0.25 * G.h)) + 1, 2)
-            s = np.linspace(0.0, g.length, ns)
-            f = self._fill(base + s[:, None] * d)
-            above = np.nonzero((f[:-1] >= 0.5) & (f[1:] < 0.5))[0]
-            if len(above) == 0:
-                out[g.name] = float("nan") if f.max() < 0.5 else float(g.length)
-                continue
-            k = above[-1]
-            a, b = s[k], s[k + 1]
-            for _ in range(30):  # bisection on f(s) = 1/2, as gauges.py
-                mid = 0.5 * (a + b)
-                if self._fill((base + mid * d)[None, :])[0] >= 0.5:
-                    a = mid
-                else:
-                    b = mid
-            out[g.name] = float(0.5 * (a + b))
-        return out
+        return self.gauges.sample(self.P, self.search, self.t, reduce=self._root_sum,
+                                  n_rows=self.P.n_local)
 
     # -- gathering (output, restart, scene samples) ------------------------------------------
     def _gather_by_gid(self, st: dict) -> dict | None:

@@ -55,6 +55,8 @@ class PlateHydrostatic(Scene):
         Param("contact_damping", 0.5, "contact damping zeta [-]", lo=0.0, hi=2.0),
         Param("subcycle", True, "sub-cycle the structure (else its stable dt limits the coupled dt)"),
         Param("dt_max", 0.0, "cap of the coupled time step [s]; 0: none", lo=0.0),
+        Param("v_water", 0.0, "initial downward speed of the whole water column [m/s] (0: at rest; > 0: the "
+              "column strikes the plate at t = 0, water hammer p = rho0 c0 v_water)", lo=0.0),
         Param("t_end", 0.6, "simulated end time [s]", lo=0.0),
         Param("output_dt", 0.05, "interval of ParaView frames [s]", lo=0.0),
         Param("sample_dt", 0.002, "interval of samples [s]", lo=0.0),
@@ -70,6 +72,8 @@ class PlateHydrostatic(Scene):
         walls = box_walls((0, -lay * dx), (L, 1.2 * Hw), dx, 2, lay, sides=[(0, 0), (0, 1)])
         P = new_particles(water, walls)
         initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2)
+        if cfg["v_water"] > 0:
+            P.v[:P.n_local][P.kind[:P.n_local] == 0, 1] = -cfg["v_water"]
         fc.domain = ((-0.5 * L, -0.5 * Hw, -1.0), (1.5 * L, 2.0 * Hw, 1.0))
         solver = FluidSolver(fc, P)
         ne = cfg["n_elements"]
@@ -90,7 +94,7 @@ class PlateHydrostatic(Scene):
         s.finalize()
         dt_max = cfg["dt_max"] if cfg["dt_max"] > 0 else math.inf
         coupled = Coupled(solver, s, "wet", transport=make_transport(),
-                          contact=ContactConfig(damping=cfg["contact_damping"]),
+                          contact=ContactConfig(damping=cfg["contact_damping"], speed=cfg["v_water"]),
                           subcycle=cfg["subcycle"], dt_max=dt_max)
         mid = ne // 2
         k_mid = int(np.searchsorted(coupled.nodes, mid))
@@ -99,7 +103,9 @@ class PlateHydrostatic(Scene):
             c = model.c
             return {"gauges.csv": {"w_mid": float(c.interface_positions()[k_mid, 1]),
                                    "load": float(-c.F.f_nodes[:, 1].sum()),
-                                   "substeps": float(c.S.substeps if c.S is not None else 0)}}
+                                   "load_mean": float(-model.mean_force()[:, 1].sum()),
+                                   "substeps": float(c.S.substeps if c.S is not None else 0)},
+                    "energy.csv": c.energies()}
         return CoupledModel(coupled, sampler, n_elements=ne)
 
     def metrics(self, model, series, cfg):

@@ -50,7 +50,9 @@ def test_subcycling_converges_to_no_subcycling():
     errs = []
     for k in (16, 4):
         wk, mk = mid_deflection_at(T, dt_max=k * sdt * (1 - 1e-9))
-        assert mk.c.S.substeps == k
+        # k structure steps of its own stable dt, one more where the contact springs
+        # lower the sub-step (coupling/coupled.py)
+        assert mk.c.S.substeps in (k, k + 1)
         errs.append(abs(wk - w1))
     print("sub-cycling |w(k) - w(1)| / |w(1)|:", [e / abs(w1) for e in errs], "w1", w1)
     assert abs(w1) > 1e-6 * 0 + 1e-7           # the plate has moved

@@ -151,3 +151,17 @@ def test_cli_run_on_two_ranks_matches_serial(tmp_path):
     assert fp.shape == fs.shape and np.allclose(fp, fs, rtol=1e-10, atol=1e-12)
     assert (tmp_path / "par" / "particles.pvd").exists()
     assert (tmp_path / "par" / "restart.npz").exists()
+
+
+def test_gauges_across_ranks_match_serial(tmp_path):
+    """Pressure and level gauges whose kernel support spans subdomains: 3 ranks = 1 process."""
+    sets = ["--set", "dx=0.05", "--set", "t_end=0.05", "--set", "output_dt=0", "--set", "sample_dt=0.01",
+            "--quiet"]
+    mpirun(3, "-m", "cases", "run", "hydrostatic", "--out", tmp_path / "par", *sets, timeout=120)
+    s = subprocess.run([sys.executable, "-m", "cases", "run", "hydrostatic", "--out", tmp_path / "ser", *sets],
+                       cwd=ROOT, env=env(), capture_output=True, text=True, timeout=120)
+    assert s.returncode == 0, s.stderr
+    gp = np.loadtxt(tmp_path / "par" / "gauges.csv", delimiter=",", skiprows=1)
+    gs = np.loadtxt(tmp_path / "ser" / "gauges.csv", delimiter=",", skiprows=1)
+    assert gp.shape == gs.shape and gs.shape[0] >= 5
+    assert np.allclose(gp, gs, rtol=1e-10, atol=1e-9)
