@@ -76,8 +76,9 @@ def interface_masses(s, nodes: np.ndarray) -> np.ndarray:
 class StructureSide:
     """The structure participant's solver: sub-cycled central difference, interface I/O."""
 
-    def __init__(self, s, faces_global: np.ndarray, subcycle: bool = True):
+    def __init__(self, s, faces_global: np.ndarray, subcycle: bool = True, linearize: bool = True):
         self.s = s
+        self.linearize = linearize
         self.nodes = np.unique(faces_global)
         self.subcycle = subcycle
         self.substeps = 0
@@ -119,6 +120,8 @@ class StructureSide:
         f[self.nodes] = F
         s.set_external_forces(f)
         x0 = s.x[self.nodes].copy()
+        if not self.linearize:
+            K = None          # impulse sub-cycling: F^n held over the window
         hmax = self.substep_limit(K) if self.subcycle else math.inf
         k = 1 if not math.isfinite(hmax) else max(1, math.ceil(dt / hmax * (1.0 - 1e-12)))
         h = dt / k
@@ -200,11 +203,13 @@ class Coupled:
     fluid_solver: a FluidSolver (used on fluid ranks); structure: a finalized Structure
     (used on the structure rank); face_sets: names of the structure's wetted face sets;
     two_sided: bool per face set; contact: ContactConfig; subcycle: sub-cycle the structure
-    (else the structure's stable dt limits the agreed dt); dt_max: cap of the agreed dt [s].
+    (else the structure's stable dt limits the agreed dt); dt_max: cap of the agreed dt [s];
+    linearize: update the contact force within the sub-cycles with the nodes' contact
+    stiffness (module docstring; False: hold F^n, unstable for light structures).
     """
 
     def __init__(self, fluid_solver, structure, face_sets, transport=None, contact: ContactConfig | None = None,
-                 two_sided=False, subcycle: bool = True, dt_max: float = math.inf):
+                 two_sided=False, subcycle: bool = True, dt_max: float = math.inf, linearize: bool = True):
         self.tr = transport or InMemoryTransport()
         tr = self.tr
         names = [face_sets] if isinstance(face_sets, str) else list(face_sets)
@@ -227,7 +232,7 @@ class Coupled:
         x0 = np.zeros((self.n_if, 3))
         x0[:, :self.dim] = structure.x[self.nodes]
         if tr.is_structure:
-            self.S = StructureSide(structure, faces_global, subcycle)
+            self.S = StructureSide(structure, faces_global, subcycle, linearize)
             self.ps = Participant("Structure", tr, self.n_if)
             self.ps.write_data("Position", self.S.positions())
             self.ps.write_data("Velocity", self.S.v_secant)

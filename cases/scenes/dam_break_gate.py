@@ -17,6 +17,13 @@ Output: gate_tip.csv (t, dx, dy): displacement of the free end (dx positive down
 Reference (for comparison only; no number is asserted): Antoci et al. 2007 (Comput. Struct.
 85) measured a horizontal tip displacement peaking near 0.04-0.045 m around t = 0.2 s.
 Metrics: tip_dx_max, t_tip_dx_max, tip_dy_min, crossings, coupling_share, substeps.
+Stability: the gate's nodes (0.014 kg at dx = 2.5 mm) are lighter than two particles and the
+gate sub-cycles ~30 steps per fluid step; with the contact force held over the fluid step
+(impulse sub-cycling) the gate flapped (tip dx jumping +-2 mm between 2 ms samples) and a
+particle in the outflow under it got a non-finite density (t = 0.21 s at dx = 2.5 mm). The
+linearised contact force within the sub-cycles (coupling/coupled.py) removes it: the run
+reaches t = 0.4 s (dx = 2.5 mm: 3896 particles, 4914 steps, 39 s wall; tip dx max 0.0305 m
+at t = 0.28 s; dx = 5 mm: 0.0355 m at 0.38 s).
 """
 from __future__ import annotations
 

@@ -11,6 +11,10 @@ plane-strain strip w = q L^4 / (384 D), D = E h^3 / (12 (1 - nu^2)), q = rho g H
 ``zeta`` of its dry first mode) and the water column settle on the static state.
 Metrics: deflection_error_rel (mean mid-span deflection over the last half of the run),
 load_error_rel (mean total contact force against rho g Hw L), coupling_share, substeps.
+``v_water`` > 0 starts the column moving down onto the plate (the steel-plate strike at the
+real compressibility of water, tests/cases/test_coupled_scenes.py); energy.csv records the
+mechanical energies of both sides (Coupled.energies) for the boundedness checks; gauges.csv
+load_mean is the contact load averaged over each sample interval.
 """
 from __future__ import annotations
 

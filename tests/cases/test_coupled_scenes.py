@@ -80,3 +80,80 @@ def test_rigid_entry_at_30_m_s_stays_bounded(tmp_path):
     assert m["max_penetration_hc"] < 0.5
     assert m["s_D_end"] > 0.09
     assert np.isfinite(m["Cs_mean"]) and 0.5 < m["Cs_mean"] < 20.0
+
+
+def read_csv(path):
+    rows = path.read_text().splitlines()
+    head = rows[0].split(",")
+    return {k: np.array([float(r.split(",")[i]) for r in rows[1:]]) for i, k in enumerate(head)}
+
+
+def test_light_membrane_in_water_stays_bounded(tmp_path):
+    """A clamped membrane 1/100 of the water's density (10 kg/m^3, 2 mm, E = 170 MPa) under a
+    0.1 m water column released at t = 0 (400 particles, 20 elements; its nodes are 1/250 of a
+    particle's mass; the structure sub-cycles ~20 steps per fluid step). Bounded: the total
+    mechanical energy never grows, no particle crosses or gets behind the membrane, and the
+    mid-span deflection stays below twice the static value (the peak of a suddenly applied
+    load) while reaching it. Impulse sub-cycling (contact force held over the fluid step) grew
+    the energy 15-fold within 6 ms here; coupling/coupled.py linearises the contact force."""
+    from cases.scenes.plate_hydrostatic import plate_deflection_ref
+    over = dict(L=0.1, Hw=0.1, h=0.002, E=1.7e8, nu=0.3, rho_s=10.0, n_elements=20, zeta=0.0,
+                contact_damping=0.0, dx=0.005, c0=20.0, alpha=0.1, t_end=0.03, sample_dt=5e-4,
+                output_dt=0.0, progress_s=0.0)
+    s = run(get("plate-hydrostatic"), over, tmp_path)
+    w_ref = plate_deflection_ref(0.1, 0.1, 0.002, 1.7e8, 0.3, 10.0)
+    e, g, c = (read_csv(tmp_path / f) for f in ("energy.csv", "gauges.csv", "coupling.csv"))
+    excess = float(np.max(e["total"] - e["total"][0]))
+    ie_max = float(np.max(e["structure_internal"]))
+    w_peak = float(np.max(g["w_mid"] / w_ref))
+    print(f"light membrane: particles {s['particles']}, steps {s['steps']}, wall {s['wall_s']:.2f} s, "
+          f"substeps {np.max(g['substeps']):.0f}, energy excess {excess:.3e} J (max strain energy {ie_max:.3e} J), "
+          f"peak w / w_static {w_peak:.3f}, max penetration / h_c {np.max(c['max_penetration_hc']):.3f}")
+    assert s["status"] == "completed"
+    assert c["crossings"][-1] == 0
+    assert np.max(c["max_penetration_hc"]) < 1.0      # nobody behind the membrane's face
+    assert np.max(g["substeps"]) >= 10                  # the stiff, light membrane really sub-cycles
+    assert excess <= 0.01 * ie_max                      # energy does not grow
+    assert 0.8 < w_peak < 2.0
+
+
+@pytest.mark.parametrize("h", [0.005, 0.02])
+def test_steel_plate_struck_at_real_compressibility(h, tmp_path):
+    """A clamped steel plate (E = 210 GPa, 0.1 m span, h thick) struck by a 0.1 m water column
+    at 2 m/s with the linear EOS at c0 = 1480 m/s (400 particles, 20 elements). Bounded: energy
+    never grows, no crossing, nobody behind the face; the interface force (averaged over
+    2e-5 s, about 7 steps: the penalty force of single particles chatters by +-15 % from step
+    to step) stays below the rigid-wall water hammer rho0 c0 V L = 2.96e5 N/m (+10 %); the thin
+    plate (h = 5 mm) takes up a large part of the impact energy as strain energy while the
+    thick one (20 mm, nearly rigid) feels the full water hammer (peak within 15 %); the
+    sub-cycled run (linearised contact force) gives the peak force of a run without
+    sub-cycling (every structure step a coupled step) within 5 %."""
+    V, c0, L = 2.0, 1480.0, 0.1
+    over = dict(L=L, Hw=0.1, h=h, E=210e9, nu=0.3, rho_s=7850.0, n_elements=20, zeta=0.0,
+                contact_damping=0.0, dx=0.005, c0=c0, eos="linear", alpha=0.02, v_water=V,
+                t_end=4e-4 if h < 0.01 else 2e-4, sample_dt=2e-5, output_dt=0.0, progress_s=0.0)
+    s = run(get("plate-hydrostatic"), over, tmp_path)
+    r = run(get("plate-hydrostatic"), dict(over, subcycle=False), tmp_path / "ref")
+    f_ref = float(np.max(read_csv(tmp_path / "ref" / "gauges.csv")["load_mean"]))
+    e, g, c = (read_csv(tmp_path / f) for f in ("energy.csv", "gauges.csv", "coupling.csv"))
+    ke0 = e["fluid_kinetic"][0]
+    excess = float(np.max(e["total"] - e["total"][0]))
+    hammer = 1000.0 * c0 * V * L
+    f_peak = float(np.max(g["load_mean"]))
+    ie_max = float(np.max(e["structure_internal"]))
+    print(f"steel plate h {h}: particles {s['particles']}, steps {s['steps']}, wall {s['wall_s']:.2f} s, "
+          f"substeps {np.max(g['substeps']):.0f}, KE0 {ke0:.3f} J, energy excess {excess:.3e} J, "
+          f"max strain energy / KE0 {ie_max / ke0:.3f}, peak force / water hammer {f_peak / hammer:.3f}, "
+          f"max penetration / h_c {np.max(c['max_penetration_hc']):.3f}, w_min {np.min(g['w_mid']):.3e} m; "
+          f"without sub-cycling: steps {r['steps']}, wall {r['wall_s']:.2f} s, peak force / water hammer "
+          f"{f_ref / hammer:.3f}")
+    assert s["status"] == "completed"
+    assert c["crossings"][-1] == 0
+    assert np.max(c["max_penetration_hc"]) < 1.0
+    assert excess <= 0.01 * ke0
+    assert f_peak <= 1.1 * hammer
+    assert abs(f_peak / f_ref - 1.0) < 0.05
+    if h < 0.01:
+        assert ie_max > 0.3 * ke0
+    else:
+        assert f_peak > 0.85 * hammer

@@ -247,3 +247,43 @@ def test_convex_corner_and_free_end_hold_particles(two_sided):
     cross = lambda r, f: (r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]).sum()
     mom = cross(Pl.x[:2], a[:2]) + cross(line, fn)
     assert abs(mom) < 1e-12
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_node_stiffness_is_the_tangent_of_the_node_forces(dim):
+    """k_nodes (the lumped contact stiffness the sub-cycled structure uses) is the exact
+    derivative of the nodal reactions when a face translates along its normal: moving every
+    node by e n changes f_nodes by -K e n (to round-off; the springs are linear)."""
+    rng = np.random.default_rng(3)
+    hc = 0.01
+    if dim == 2:
+        xn = pad(np.array([[1.0, 0.0], [0.0, 0.0]]))           # one face, normal +y
+        faces = np.array([[0, 1]])
+        x = np.column_stack([rng.uniform(0.05, 0.95, 20), rng.uniform(0.002, 0.008, 20)])
+        nrm = np.array([0.0, 1.0, 0.0])
+    else:
+        xn = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # normal +z
+        faces = np.array([[0, 1, 2]])
+        u = rng.uniform(0.05, 0.45, (20, 2))
+        x = np.column_stack([u, rng.uniform(0.002, 0.008, 20)])
+        nrm = np.array([0.0, 0.0, 1.0])
+    P = particles(x, m=0.3)
+    c = Contact(faces, dim, 2 * hc, 2.6 * hc, 10.0, ContactConfig(thickness=hc))
+    nn = len(xn)
+
+    def forces(shift):
+        a = np.zeros((20, 3))
+        fn = np.zeros((nn, 3))
+        K = np.zeros((nn, 9))
+        c.compute(P, xn + shift * nrm, np.zeros((nn, 3)), a, fn, check=False, k_nodes=K)
+        return fn, K
+    f0, K = forces(0.0)
+    e = 1e-4
+    f1, _ = forces(e)
+    assert c.stats[0] == 20
+    dF = f1 - f0
+    pred = -np.einsum("aij,j->ai", K.reshape(nn, 3, 3), e * nrm)
+    assert np.abs(dF - pred).max() <= 1e-9 * np.abs(f0).max()
+    assert np.abs(pred).max() > 1e-3 * np.abs(f0).max()
+    # total stiffness = sum of the springs m omega_c^2 along n n
+    assert K.reshape(nn, 3, 3).sum(axis=0) @ nrm == pytest.approx(20 * 0.3 * c.w2 * nrm, rel=1e-12)
