@@ -64,7 +64,8 @@ def main(argv=None) -> int:
             except RunFailed as exc:
                 print(f"error: {exc}", file=sys.stderr)
                 return 3
-            print(f"{scene.name}: {summary['particles']} particles, {summary['steps']} steps, "
+            counts = ", ".join(f"{summary[k]} {k}" for k in ("particles", "elements") if summary[k])
+            print(f"{scene.name}: {counts}, {summary['ranks']} rank(s), {summary['steps']} steps, "
                   f"{summary['wall_s']:.1f} s wall")
             for k, v in summary["metrics"].items():
                 print(f"  {k:24s} {v:.4g}")
