@@ -125,7 +125,7 @@ def _max_disp2(x, x_build, n):
 
 
 @njit(cache=True)
-def _periodic_images(x, n, axis, lo, hi, rc, src, shift, n_src):
+def _periodic_images(x, n, axis, lo, hi, rc):
     """Indices (and signs) of the rows within rc of the faces lo/hi along axis."""
     L = hi - lo
     sel = np.empty(2 * n, dtype=np.int64)
@@ -242,7 +242,7 @@ class NeighbourSearch:
         xs = P.x[:n].copy()
         g_src, g_shift = [], []
         for a, lo, hi in self.periodic:
-            sel, s = _periodic_images(xs, xs.shape[0], a, lo, hi, self.rc, src, shift, n)
+            sel, s = _periodic_images(xs, xs.shape[0], a, lo, hi, self.rc)
             new_shift = shift[sel].copy()
             new_shift[:, a] += s
             g_src.append(src[sel])
