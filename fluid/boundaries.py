@@ -40,6 +40,10 @@ class Walls:
         self.motions: dict[int, Motion] = {}
         self._rows: dict[int, np.ndarray] = {}
         self._buf: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._x0: dict[int, np.ndarray] = {}
+        #: (axis, lo, hi) of periodic axes (set by the solver): a moving row stays on the
+        #: periodic branch of the last list build, so it never jumps by a period between builds
+        self.periodic: tuple = ()
 
     def add(self, group: int, motion: Motion) -> None:
         if group < 0:
@@ -52,6 +56,7 @@ class Walls:
         for grp in self.motions:
             rows = np.nonzero(g == grp)[0]
             self._rows[grp] = rows
+            self._x0[grp] = P.x0[rows]  # labels in the new row order, copied once per build
             if grp not in self._buf or self._buf[grp][0].shape[0] != rows.shape[0]:
                 self._buf[grp] = (np.empty((rows.shape[0], 3)), np.empty((rows.shape[0], 3)))
 
@@ -60,6 +65,10 @@ class Walls:
         for grp, motion in self.motions.items():
             rows = self._rows[grp]
             xb, vb = self._buf[grp]
-            motion.evaluate(t, P.x0[rows], xb, vb)
+            motion.evaluate(t, self._x0[grp], xb, vb)
+            for a, lo, hi in self.periodic:
+                L = hi - lo
+                xa = xb[:, a]
+                xa += L * np.round((P.x[rows, a] - xa) / L)
             P.x[rows] = xb
             P.v[rows] = vb

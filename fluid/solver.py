@@ -94,6 +94,7 @@ class FluidSolver:
         cfg.check()
         self.cfg, self.P = cfg, P
         self.walls = walls or Walls()
+        self.walls.periodic = tuple(cfg.periodic)
         self.gauges = gauges
         self.kernel_id = KERNELS[cfg.kernel]
         self.eos_id = eos.EOS[cfg.eos]
