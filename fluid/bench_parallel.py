@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import subprocess
 import sys
@@ -21,43 +20,20 @@ import time
 from pathlib import Path
 
 
-def _dx_for(scene, n_target):
-    """Spacing of the scene that gives about n_target particles (fluid + walls)."""
-    a = 0.05715
-    lo, hi = a / 400.0, a / 4.0
-    for _ in range(30):
-        dx = math.sqrt(lo * hi)
-        cfg = scene.resolve({"dx": dx})
-        water, walls, _ = scene.geometry(cfg)
-        n = len(water) + len(walls)
-        if n > n_target:
-            lo = dx
-        else:
-            hi = dx
-    return math.sqrt(lo * hi), n
-
-
 def worker(case: str, n_target: int, steps: int, warm: int) -> None:
     import numpy as np
     from mpi4py import MPI
 
-    import cases.fluid_model as fm
-    from cases.scenes import get
-    from fluid.parallel import ParallelSolver, abort_on_error
+    from .bench import dam_break
+    from .parallel import ParallelSolver, abort_on_error
+    from .solver import FluidSolver
 
     comm = MPI.COMM_WORLD
     with abort_on_error(comm):
-        scene = get("dam-break" if case == "2d" else "dam-break-3d")
-        dx, _ = _dx_for(scene, n_target)
-        cfg = scene.resolve({"dx": dx, "t_end": 10.0})
-        fm_dist = fm._distribute
-        fm._distribute = lambda s, c: s
-        try:
-            serial = scene.build(cfg).solver
-        finally:
-            fm._distribute = fm_dist
-        S = ParallelSolver.from_serial(serial, comm)
-        del serial
+        # the dam break of fluid/bench.py (about n_target fluid particles), built on every
+        # rank, then each rank keeps its share
+        cfg, P = dam_break(2 if case == "2d" else 3, n_target)
+        S = ParallelSolver.from_serial(FluidSolver(cfg, P), comm)
         for _ in range(warm):
             S.step()
         H = S.search.halo
@@ -75,7 +51,7 @@ def worker(case: str, n_target: int, steps: int, warm: int) -> None:
         n_all = S.n_particles  # collective: every rank
         if comm.rank == 0:
             print("RESULT " + json.dumps({"case": case, "ranks": comm.size, "n": n_all,
-                                          "dx": dx, "steps": steps, "wall_s": wall,
+                                          "dx": cfg.dx, "steps": steps, "wall_s": wall,
                                           "s_per_step": wall / steps, "ranks_stats": all_st}))
 
 
