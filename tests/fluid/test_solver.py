@@ -150,3 +150,61 @@ def test_shepard_filter_keeps_uniform_density_and_smooths_noise():
     S.step()
     assert np.std(P.rho[:n]) < 0.5 * s0
     assert abs(np.mean(P.rho[:n]) - 1000.0) < 1.0
+
+
+def test_density_diffusion_conserves_volume_and_smooths():
+    """delta-SPH (Molteni & Colagrossi 2009): sum_i V_i D_i = 0 (pairwise antisymmetric), and it
+    lowers a density bump; with g = 0 its hydrostatic correction vanishes."""
+    from fluid import forces
+    P = random_block(dim=2, n_side=20)
+    n = P.n_local
+    P.v[:n] = 0.0  # only the diffusion term is left in D rho / Dt
+    x_c = P.x[:n, :2].mean(axis=0)
+    bump = np.exp(-np.sum((P.x[:n, :2] - x_c) ** 2, axis=1) / (0.03**2))
+    P.rho[:n] = 1000.0 * (1 + 0.01 * bump)
+    cfg = FluidConfig(dim=2, dx=0.01, c0=20.0, g=0.0, delta=0.1)
+    S = FluidSolver(cfg, P)
+    V = P.m[:n] / P.rho[:n]
+    assert abs(np.sum(V * P.drho[:n])) < 1e-12 * np.sum(np.abs(V * P.drho[:n]))
+    peak = int(np.argmax(bump))
+    assert P.drho[peak] < 0.0  # the peak comes down
+    # without diffusion and at rest there is no rate at all
+    cfg0 = FluidConfig(dim=2, dx=0.01, c0=20.0, g=0.0, delta=0.0)
+    S0 = FluidSolver(cfg0, P)
+    assert np.all(P.drho[:n] == 0.0)
+
+
+def test_xsph_correction_conserves_momentum_and_smooths_velocity():
+    """XSPH (eq. 4): sum_i m_i dx_i = 0 and the correction points towards the neighbours' mean."""
+    P = random_block(dim=2, n_side=20, xsph=True)
+    n = P.n_local
+    cfg = FluidConfig(dim=2, dx=0.01, c0=20.0, g=0.0, xsph=0.5)
+    FluidSolver(cfg, P)
+    d = P.dx_xsph[:n]
+    assert np.all(np.abs((P.m[:n, None] * d).sum(axis=0)) < 1e-13 * np.abs(P.m[:n, None] * d).sum())
+    # a particle faster than its neighbours is slowed down: dx . (v_i - <v>) < 0 for most
+    vbar = P.v[:n].mean(axis=0)
+    assert np.mean(np.einsum("ij,ij->i", d, P.v[:n] - vbar) < 0) > 0.9
+
+
+@pytest.mark.parametrize("approach", [True, False])
+def test_artificial_viscosity_acts_on_approaching_pairs_only(approach):
+    """eq. 3: Pi_ij > 0 only when v_ij . x_ij < 0; it then pushes the pair apart symmetrically."""
+    dx = 0.01
+    pts = np.array([[0.0, 0.0, 0.0], [0.8 * dx, 0.0, 0.0]])
+    accs = []
+    for alpha in (0.0, 1.0):
+        P = new_particles(pts, np.zeros((0, 3)))
+        P.rho[:2] = 1000.0
+        P.m[:2] = 1000.0 * dx * dx
+        s = 1.0 if approach else -1.0
+        P.v[0, 0], P.v[1, 0] = 0.5 * s, -0.5 * s
+        S = FluidSolver(FluidConfig(dim=2, dx=dx, c0=20.0, g=0.0, alpha=alpha, beta=2.0 * alpha), P)
+        order = np.argsort(P.gid[:2])
+        accs.append(P.a[:2][order].copy())
+    extra = accs[1] - accs[0]
+    if approach:
+        assert extra[0, 0] < 0 and extra[1, 0] > 0           # pushed apart
+        assert abs(extra[0, 0] + extra[1, 0]) < 1e-12 * abs(extra[0, 0])  # equal masses: symmetric
+    else:
+        assert np.all(extra == 0.0)
