@@ -77,6 +77,20 @@ class ContactConfig:
 
 
 # ----------------------------------------------------------------------------- face grid
+@njit(cache=True, inline="always")
+def _signed_gap(d, two_sided, hc, depth):
+    """From the signed distance d of a particle to a face: (side of the normal the force
+    acts along, gap, in contact (gap < contact thickness hc), behind a one-sided face).
+    A one-sided face acts on particles up to ``depth`` behind it (they are pushed out)."""
+    if two_sided:
+        if d < 0.0:
+            return -1.0, -d, -d < hc, False
+        return 1.0, d, d < hc, False
+    if d >= hc or d <= -depth:
+        return 1.0, d, False, False
+    return 1.0, d, True, d < 0.0
+
+
 @njit(cache=True)
 def _cell_span(xn, faces, f, k, d, pad, lo, inv_cell, ncell):
     """First and last grid cell along axis d covered by face f's box inflated by pad."""
@@ -225,18 +239,11 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
                     _vertex_2d(i, f, b, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2, zeta_w,
                                a_out, f_nodes, stats, k_nodes)
                 continue
-            sgn = 1.0
-            if two_sided[f]:
-                if d < 0.0:
-                    sgn = -1.0
-                    d = -d
-                if d >= hc:
-                    continue
-            else:
-                if d >= hc or d <= -depth:
-                    continue
-                if d < 0.0:
-                    behind += 1
+            sgn, d, touching, behind_face = _signed_gap(d, two_sided[f], hc, depth)
+            if not touching:
+                continue
+            if behind_face:
+                behind += 1
             delta = hc - d
             ux = sgn * nx
             uy = sgn * ny
@@ -375,18 +382,11 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             wa = 1.0 - wb - wc
             if wa < 0.0 or wb < 0.0 or wc < 0.0:
                 continue
-            sgn = 1.0
-            if two_sided[f]:
-                if d < 0.0:
-                    sgn = -1.0
-                    d = -d
-                if d >= hc:
-                    continue
-            else:
-                if d >= hc or d <= -depth:
-                    continue
-                if d < 0.0:
-                    behind += 1
+            sgn, d, touching, behind_face = _signed_gap(d, two_sided[f], hc, depth)
+            if not touching:
+                continue
+            if behind_face:
+                behind += 1
             delta = hc - d
             vr = 0.0
             for k in range(3):
