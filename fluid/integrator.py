@@ -98,3 +98,14 @@ def first_outside(x, n, lo, hi):
             if x[i, d] < lo[d] or x[i, d] > hi[d]:
                 return i
     return -1
+
+
+@njit(cache=True)
+def max_speed2(v, n):
+    """max_i |v_i|^2 over rows [0, n) (no temporary array)."""
+    m = 0.0
+    for i in range(n):
+        s = v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2]
+        if s > m:
+            m = s
+    return m

@@ -209,10 +209,7 @@ class FluidSolver:
         self._guard()
 
     def _max_v2(self) -> float:
-        n = self.P.n_local
-        if n == 0:
-            return 0.0
-        return float(np.max(np.einsum("ij,ij->i", self.P.v[:n], self.P.v[:n])))
+        return float(integrator.max_speed2(self.P.v, self.P.n_local))
 
     # -- stability guard --------------------------------------------------------------------
     def _keep_good(self) -> None:
