@@ -58,6 +58,14 @@ class Particles:
         self.ghost_src = np.zeros(0, dtype=np.int64)
         self.ghost_shift = np.zeros((0, 3))
 
+    def add_field(self, name: str) -> None:
+        """Allocate one of OPTIONAL_FIELDS (zeros) if it is not there yet."""
+        if name in self.names:
+            return
+        dtype, shape = OPTIONAL_FIELDS[name]
+        setattr(self, name, np.zeros((self.capacity,) + shape, dtype=dtype))
+        self.names.append(name)
+
     @property
     def n(self) -> int:
         """Local plus ghost rows in use."""

@@ -108,8 +108,8 @@ class FluidSolver:
         self.force_hooks: list = []
         self.t = 0.0
         self.steps = 0
-        if cfg.xsph > 0 and not hasattr(P, "dx_xsph"):
-            raise ValueError("fluid option 'xsph' > 0 needs Particles(..., xsph=True)")
+        if cfg.xsph > 0:
+            P.add_field("dx_xsph")  # only a scene that asks for XSPH gets the array
         self._dx_xsph = P.dx_xsph if cfg.xsph > 0 else np.zeros((1, 3))
         if cfg.domain is not None:
             self.lo = np.asarray(cfg.domain[0], dtype=float)

@@ -115,3 +115,15 @@ def test_every_scene_takes_steps(name, tmp_path):
     s = run(sc, dict(getattr(sc, "smoke", {}), max_steps=3, output_dt=0.0, progress_s=0.0),
             tmp_path, quiet=True)
     assert s["steps"] == 3 and s["status"] == "completed"
+
+
+@pytest.mark.parametrize("setting", [{"xsph": 0.5}, {"eos": "linear"}, {"kernel": "wendland"},
+                                     {"shepard_every": 2}, {"p_min": 0.0}, {"layers": 1},
+                                     {"h_factor": 2.0}, {"beta": 1.0, "alpha": 0.5}, {"delta": 0.0}])
+def test_every_fluid_option_runs_from_the_command_line_settings(setting, tmp_path):
+    values = {"dx": 0.05715 / 6, "max_steps": 4, "output_dt": 0.0, "restart_dt": 1e-4}
+    values.update({k: str(v) for k, v in setting.items()})  # as --set gives them
+    s = run(get("dam-break"), values, tmp_path, quiet=True)
+    assert s["status"] == "completed" and s["steps"] == 4
+    for k, v in setting.items():
+        assert s["parameters"][k] == v
