@@ -48,7 +48,8 @@ class Param:
             return "true or false"
         lo = "-inf" if self.lo is None else repr(self.lo)
         hi = "inf" if self.hi is None else repr(self.hi)
-        return f"a {self.type.__name__} in [{lo}, {hi}]"
+        name = "an integer" if self.type is int else "a number"
+        return f"{name} in [{lo}, {hi}]"
 
     def parse(self, text: str) -> Any:
         """Parse a command-line string into a checked value."""

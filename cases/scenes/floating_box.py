@@ -220,6 +220,10 @@ class FloatingBox(Scene):
             raise ConfigError(f"parameter 'rho_b': value {cfg['rho_b']!r} sinks the box; allowed: < 1000 kg/m^3")
         if cfg["B"] > 0.8 * cfg["W"]:
             raise ConfigError("parameter 'B': the box must be narrower than 0.8 W")
+        if cfg["dx"] > cfg["B"] / 4 or cfg["dx"] > cfg["H"] / 4:
+            lim = min(cfg["B"], cfg["H"]) / 4
+            raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for the box and the water; "
+                              f"allowed: dx <= min(B, H)/4 = {lim!r}")
         if 2.0 * cfg["sponge"] + 2.0 * cfg["B"] > cfg["W"]:
             raise ConfigError(f"parameter 'sponge': value {cfg['sponge']!r} leaves no free surface beside the box; "
                               f"allowed: sponge <= (W - 2 B) / 2 = {0.5 * (cfg['W'] - 2 * cfg['B'])!r}")

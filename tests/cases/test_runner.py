@@ -28,7 +28,7 @@ def test_bad_set_is_refused_before_any_work(tmp_path):
     assert r.returncode == 2 and "no parameter 'no_such'" in r.stderr
     r = cli("run", "hydrostatic", "--set", "eos=steam")
     assert r.returncode == 2 and "one of tait, linear" in r.stderr
-    with pytest.raises(ConfigError, match="'dx'.*not a float"):
+    with pytest.raises(ConfigError, match="'dx'.*'fine' is not a number"):
         get("hydrostatic").resolve({"dx": "fine"})
 
 
