@@ -91,6 +91,10 @@ class CylinderDrop(Scene):
             raise ConfigError(f"parameter 'wall': value {cfg['wall']!r} is not thin; allowed: < D / 4")
         if cfg["D"] > 0.9 * cfg["W"]:
             raise ConfigError(f"parameter 'W': value {cfg['W']!r} must exceed D / 0.9 = {cfg['D'] / 0.9!r}")
+        lim = min(cfg["D"], cfg["H"]) / 8
+        if cfg["dx"] > lim:
+            raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for the cylinder and the "
+                              f"water; allowed: dx <= min(D, H)/8 = {lim!r}")
 
     def speed(self, cfg):
         return cfg["V"] if cfg["V"] > 0 else math.sqrt(2.0 * 9.81 * cfg["drop_height"])

@@ -32,7 +32,7 @@ from fluid.solver import FluidSolver
 from structure import BeamSection, Material, Structure, StructureMesh
 
 from ..fluid_model import fluid_config, fluid_params, new_particles
-from ..scene import Param, Scene
+from ..scene import ConfigError, Param, Scene
 from .floating_box import CoupledModel
 
 
@@ -67,6 +67,12 @@ class PlateHydrostatic(Scene):
     ) + fluid_params(dx=0.05, c0=30.0, alpha=0.1, delta=0.1)
     report_values = (0.1, 0.05, 0.025)
     report_overrides = {"output_dt": 0.0}
+
+    def check(self, cfg):
+        lim = min(cfg["L"], cfg["Hw"]) / 4
+        if cfg["dx"] > lim:
+            raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for the water column; "
+                              f"allowed: dx <= min(L, Hw)/4 = {lim!r}")
 
     def build(self, cfg):
         dx, L, Hw = cfg["dx"], cfg["L"], cfg["Hw"]
