@@ -107,12 +107,7 @@ class Decomposition:
             return me
 
         split(np.arange(x.shape[0]), 0, self.nranks)
-        self.axis = np.array([n[0] for n in nodes], dtype=np.int64)
-        self.cut = np.array([n[1] for n in nodes], dtype=np.float64)
-        self.left = np.array([n[2] for n in nodes], dtype=np.int64)
-        self.right = np.array([n[3] for n in nodes], dtype=np.int64)
-        self._set_boxes()
-        return self
+        return self._set_tree(nodes)
 
     def compute_mpi(self, comm, x_local: np.ndarray, w_local=None) -> "Decomposition":
         """Collective: gather the local positions (and weights) on rank 0, cut there, broadcast."""
@@ -149,10 +144,16 @@ class Decomposition:
 
         if self.nranks > 1:
             split(0, self.nranks)
-            self.axis = np.array([n[0] for n in nodes], dtype=np.int64)
-            self.cut = np.array([n[1] for n in nodes], dtype=np.float64)
-            self.left = np.array([n[2] for n in nodes], dtype=np.int64)
-            self.right = np.array([n[3] for n in nodes], dtype=np.int64)
+            return self._set_tree(nodes)
+        self._set_boxes()
+        return self
+
+    def _set_tree(self, nodes) -> "Decomposition":
+        """Store the cut tree [(axis, cut, left, right), ...] and derive the rank boxes."""
+        self.axis = np.array([n[0] for n in nodes], dtype=np.int64)
+        self.cut = np.array([n[1] for n in nodes], dtype=np.float64)
+        self.left = np.array([n[2] for n in nodes], dtype=np.int64)
+        self.right = np.array([n[3] for n in nodes], dtype=np.int64)
         self._set_boxes()
         return self
 
