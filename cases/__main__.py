@@ -38,6 +38,8 @@ def main(argv=None) -> int:
     rep.add_argument("--values", default=None, help="comma-separated values of the scene's report parameter")
     rep.add_argument("--set", action="append", metavar="KEY=VALUE")
     rep.add_argument("--out", default=None)
+    rep.add_argument("--rerun", action="store_true",
+                     help="run every resolution again (default: reuse finished runs in --out)")
     args = ap.parse_args(argv)
 
     from .scenes import get, registry
@@ -78,7 +80,8 @@ def main(argv=None) -> int:
                 values = [float(v) for v in args.dx.split(",")]
             elif args.values:
                 values = [v for v in args.values.split(",")]
-            report(scene, values, _parse_sets(args.set), Path(args.out or f"runs/report-{scene.name}"))
+            report(scene, values, _parse_sets(args.set), Path(args.out or f"runs/report-{scene.name}"),
+                   rerun=args.rerun)
             return 0
     except (ConfigError, KeyError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) else str(exc)

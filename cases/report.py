@@ -5,13 +5,22 @@ True}}`` (name -> parameter settings): each report value is then run once per va
 table gets a ``variant`` column and the plot one line style per variant. A ``--set`` of a
 parameter that a variant sets overrides it, so that variant collapses onto the others and is
 run once (e.g. ``--set developed=true`` runs the developed start only).
+
+Each run goes to ``OUT/[VARIANT_]PARAM_VALUE``. A folder that already holds a finished run
+(summary.json) of the same scene with the same resolved parameters, output-only settings
+(``OUTPUT_ONLY``: frame, restart and progress intervals) aside, is reused instead of run again:
+an interrupted report resumes where it stopped, and a long run made with ``cases run`` can be
+moved into the report's folder. The parameters are compared, not the code: after a change to
+the solver, ``rerun=True`` (``--rerun``) runs everything again.
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from . import output
 from .runner import RunFailed, run
+from .scene import OUTPUT_ONLY
 
 FIXED_COLUMNS = ("variant", "value", "particles", "elements", "steps", "wall_s")
 
@@ -30,7 +39,24 @@ def _variants(scene, fixed: dict) -> list[tuple[str, dict]]:
     return out
 
 
-def report(scene, values=None, fixed=None, out: Path = Path("runs/report")) -> list[dict]:
+def _finished(scene, settings: dict, folder: Path) -> dict | None:
+    """The summary of a completed run in ``folder`` with the parameters ``settings`` resolve to
+    (output-only ones aside), or None. The summary's own parameters are compared (config.json
+    is written when a run starts, so it may belong to a later run that did not finish)."""
+    try:
+        summary = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    have = summary.get("parameters", {})
+    want = json.loads(json.dumps(scene.resolve(settings), default=output._jsonable))  # as stored
+    if summary.get("scene") != scene.name or summary.get("status") != "completed" or set(have) != set(want):
+        return None
+    same = all(have[k] == want[k] for k in want if k not in OUTPUT_ONLY)
+    return summary if same and "metrics" in summary else None
+
+
+def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
+           rerun: bool = False) -> list[dict]:
     """Run ``scene`` once per value of its report parameter (and per start variant, if the
     scene has any); print one table and plot every metric against wall time."""
     param = scene.report_param
@@ -48,15 +74,19 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report")) -> l
             settings.update(fixed)
             settings[param] = val
             tag = f"{vname}_{param}_{val}" if vname else f"{param}_{val}"
-            try:
-                s = run(scene, settings, out / tag, quiet=True)
-            except RunFailed as exc:
-                print(f"{tag}: failed: {exc}")
-                continue
+            s = None if rerun else _finished(scene, settings, out / tag)
+            if s is not None:
+                print(f"{tag}: reused the finished run in {out / tag}", flush=True)
+            else:
+                try:
+                    s = run(scene, settings, out / tag, quiet=True)
+                except RunFailed as exc:
+                    print(f"{tag}: failed: {exc}")
+                    continue
+                print(f"{tag}: done in {s['wall_s']:.1f} s", flush=True)
             rows.append({"variant": vname or "-", "value": val, "particles": s["particles"],
                          "elements": s["elements"], "steps": s["steps"], "wall_s": s["wall_s"],
                          **s["metrics"]})
-            print(f"{tag}: done in {s['wall_s']:.1f} s", flush=True)
     if not rows:
         return rows
     metric_names = [k for k in rows[0] if k not in FIXED_COLUMNS]

@@ -99,6 +99,10 @@ RUN_PARAMS = (
     Param("max_steps", 0, "stop after this many steps; 0: no limit", lo=0),
 )
 
+#: Run parameters that change what is written, not what is computed (`cases report` reuses a
+#: finished run that differs from the requested one only in these).
+OUTPUT_ONLY = ("output_dt", "restart_dt", "progress_s")
+
 
 class Model(Protocol):
     """What the runner needs from a built scene."""

@@ -40,3 +40,27 @@ def test_wave_scenes_report_ramp_and_developed():
     for name in ("stokes-73.5", "stokes-294"):
         v = get(name).report_variants
         assert v["ramp"]["developed"] is False and v["developed"]["developed"] is True
+
+
+def test_report_reuses_finished_runs(tmp_path, capsys):
+    """A finished run with the same parameters (output intervals aside) is reused, not rerun;
+    a changed physical parameter, an unfinished run or ``rerun`` runs it again."""
+    sc = get("hydrostatic")
+    fixed = {"t_end": "0.1", "output_dt": "0"}
+    first = report(sc, [0.1], fixed, tmp_path)
+    summary = tmp_path / "dx_0.1" / "summary.json"
+    stamp = summary.stat().st_mtime_ns
+    capsys.readouterr()
+    again = report(sc, [0.1], {**fixed, "output_dt": "0.05", "progress_s": "0"}, tmp_path)
+    assert "reused" in capsys.readouterr().out
+    assert summary.stat().st_mtime_ns == stamp
+    assert again[0]["wall_s"] == first[0]["wall_s"] and again[0]["steps"] == first[0]["steps"]
+    report(sc, [0.1], {**fixed, "c0": "30"}, tmp_path)
+    assert "reused" not in capsys.readouterr().out
+    report(sc, [0.1], {**fixed, "c0": "30"}, tmp_path, rerun=True)
+    assert "reused" not in capsys.readouterr().out
+    data = json.loads(summary.read_text())
+    data["status"] = "unstable"
+    summary.write_text(json.dumps(data))
+    report(sc, [0.1], {**fixed, "c0": "30"}, tmp_path)
+    assert "reused" not in capsys.readouterr().out
