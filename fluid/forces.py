@@ -81,7 +81,7 @@ def continuity(x, v, rho, m, V, kind, i0, i1, nbr_start, nbr, kernel_id, h, s,
         vi1 = v[i, 1]
         vi2 = v[i, 2]
         rhoi = rho[i]
-        fluid_i = kind[i] == FLUID
+        diffuse = dcoef != 0.0 and kind[i] == FLUID  # delta = 0: the term is not computed
         dr = 0.0
         dd = 0.0
         kk = nbr_start[i]
@@ -107,7 +107,7 @@ def continuity(x, v, rho, m, V, kind, i0, i1, nbr_start, nbr, kernel_id, h, s,
             pair_j[kk] = j
             kk += 1
             dr += m[j] * vdotx * F
-            if fluid_i and kind[j] == FLUID:
+            if diffuse and kind[j] == FLUID:
                 # x_ji . grad_i W_ij / (r^2 + eta^2) = -r2 F r D
                 dd += ((rho[j] - rhoi) + (gh0 * d0 + gh1 * d1 + gh2 * d2)) * (-r2 * F) * r * D * V[j]
         drho[i] = dr + dcoef * dd
