@@ -13,8 +13,9 @@ The tank walls are boundary particles; the box is a rigid body of the structure 
 below a flat surface at y = H (the box supported at its initial draft d0).
 
 Contact (coupling/contact.py): penalty, thickness dx / 2. Known bias (the strict xfail in
-tests/cases/test_coupled_scenes.py): the box floats too deep, 12.5 % at dx = 0.025 and 5.7-5.9 % at
-0.0125. The fluid's kernel is cut off at the hull; on a lattice the first row under the box
+tests/cases/test_coupled_scenes.py): the box floats too deep, 12.5 / 5.9 / 3.9 / 1.6 % at dx =
+25 / 12.5 / 6.25 / 3.125 mm (about dx / 4: the 2 % target holds from 16 spacings over the draft,
+benchmarks/coupled/README.md). The fluid's kernel is cut off at the hull; on a lattice the first row under the box
 feels a push of 0.90 p_i / dx toward the face instead of p_i / dx (at rest at the exact draft:
 1.75 g upward, test_floating_box_kernel_truncation_at_rest), so the penalty of that row carries
 only 0.9 of the pressure there and the box sinks until it is balanced (on an ideal lattice 11 %

@@ -62,9 +62,10 @@ def test_floating_box_heave_period(floating_box_coarse):
     assert 0.05 < m["heave_zeta"] < 0.6          # radiation damping of a wide box, not a stuck body
 
 
-@pytest.mark.xfail(strict=True, reason="the box floats too deep (12.5 % at dx = 0.025, 5.7 % at dx = 0.0125): "
-                                       "the penalty contact of the first row carries 0.90 of its pressure "
-                                       "(truncated kernel, test_floating_box_kernel_truncation_at_rest)")
+@pytest.mark.xfail(strict=True, reason="the box floats too deep at this spacing (12.5 % at dx = 0.025; 5.9 / "
+                                       "3.9 / 1.6 % at 12.5 / 6.25 / 3.125 mm, benchmarks/coupled): an offset of "
+                                       "about dx / 4 from the truncated kernel at the hull "
+                                       "(test_floating_box_kernel_truncation_at_rest)")
 def test_floating_box_draft(floating_box_coarse):
     assert floating_box_coarse["metrics"]["draft_error_rel"] < 0.02
 
