@@ -86,6 +86,9 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         out.mkdir(parents=True, exist_ok=True)
     t_wall0 = time.perf_counter()
     model = scene.build(cfg)
+    if (cfg["restart_dt"] > 0 or state is not None) and not getattr(model, "restartable", True):
+        raise ConfigError(f"scene '{scene.name}' cannot be restarted (restart of coupled runs is not "
+                          f"implemented): restart_dt must be 0 (is {cfg['restart_dt']!r}) and no --restart")
     config = {"scene": scene.name, "parameters": cfg}
     if root:
         output.write_json(out / "config.json", config)

@@ -85,6 +85,9 @@ def box_mesh(x0, y0, B, Hb, ds):
 class CoupledModel:
     """cases Model of a Coupled run: steps the coupling, samples with ``sampler(model)``."""
 
+    #: the runner refuses restart_dt > 0 and --restart (the coupling's state is not saved)
+    restartable = False
+
     def __init__(self, coupled: Coupled, sampler, n_elements: int = 0):
         self.c = coupled
         self.sampler = sampler
@@ -148,11 +151,7 @@ class CoupledModel:
         return out
 
     def state(self):
-        if self.c.tr.ranks > 1:
-            raise NotImplementedError("restart of a coupled MPI run is not implemented")
-        st = {"f_" + k: v for k, v in self.c.fluid_solver.state().items()}
-        st.update({"s_" + k: v for k, v in self.c.structure.state().items()})
-        return st
+        raise NotImplementedError("restart of a coupled run is not implemented")
 
     def load_state(self, st):
         raise NotImplementedError("restart of a coupled run is not implemented")

@@ -84,6 +84,15 @@ def test_restart_bit_for_bit(tmp_path):
     assert np.array_equal(m1.point_data["velocity"][o1], m2.point_data["velocity"][o2])
 
 
+def test_coupled_restart_refused_before_any_step(tmp_path):
+    """Coupled scenes cannot restart yet: restart_dt > 0 stops with a message naming it
+    before the first step (not a run whose restart files cannot be read)."""
+    from cases.scene import ConfigError
+    with pytest.raises(ConfigError, match="restart_dt must be 0"):
+        run(get("plate-hydrostatic"), {"dx": 0.1, "restart_dt": 0.01, "output_dt": 0.0}, tmp_path, quiet=True)
+    assert not (tmp_path / "summary.json").exists()
+
+
 def test_unstable_run_stops_with_message(tmp_path):
     """A run whose state goes bad stops with the guard's message, last good state and summary."""
     from cases.runner import RunFailed
