@@ -1,7 +1,7 @@
 """plate-hydrostatic: a water column on a clamped elastic plate (validation.md section 3).
 
 Sketch (2D, y up):   |~~~~~~~~~~|  y = Hw = 2 m
-                     |  water   |  side walls: boundary particles
+                     |  water   |  side walls: boundary particles, or structure faces (walls = faces)
                      |          |
                      #==========#  y = 0: aluminium plate, span L = 1 m, h = 0.05 m, both ends
                      x = 0    x = L    clamped; its top face (normal up) is the contact surface
@@ -15,6 +15,16 @@ load_error_rel (mean total contact force against rho g Hw L), coupling_share, su
 real compressibility of water, tests/cases/test_coupled_scenes.py); energy.csv records the
 mechanical energies of both sides (Coupled.energies) for the boundedness checks; gauges.csv
 load_mean is the contact load averaged over each sample interval.
+
+``walls = faces`` (the paper's way, section 2.2): the side walls are beams of the structure
+(own nodes, not joined to the plate) whose faces join the wet face set, one-sided with their
+normals into the water, and no wall particles are made. The left wall is fixed; the right one
+moves toward the water at the prescribed speed ``wall_speed`` (0: fixed). Extra metric
+side_load_error_rel: the mean horizontal contact load on the left wall over the last half of
+the run against rho0 g H^2 / 2, H = Hw L / (distance between the walls) (the risen level when
+the right wall moves). Measured (tests/cases/test_coupled_scenes.py): dx 0.1 / 0.05:
+deflection_error_rel 0.030 / 0.0077 (wall particles: 0.0076 at 0.05), side_load_error_rel
+0.045 / 0.0028; the wall at 0.05 m/s: 0.013, no particle passes it.
 """
 from __future__ import annotations
 
@@ -42,6 +52,24 @@ def plate_deflection_ref(L, Hw, h, E, nu, rho_s, rho=1000.0, g=9.81):
     return -q * L ** 4 / (384.0 * D)
 
 
+def side_wall_faces(mesh: StructureMesh, L: float, height: float, ds: float) -> StructureMesh:
+    """The plate's mesh plus two side walls of beams from its ends up to ``height`` (own nodes,
+    not joined to the plate), whose faces join the face set 'wet' with normals into the water
+    (x = 0: +x, x = L: -x); node sets 'left_wall', 'right_wall'."""
+    nw = max(1, round(height / ds))
+    y = np.linspace(0.0, height, nw + 1)
+    n0 = mesh.n_nodes
+    left = n0 + np.arange(nw + 1)
+    right = n0 + nw + 1 + np.arange(nw + 1)
+    pts = np.vstack([mesh.points, np.column_stack([np.zeros(nw + 1), y]), np.column_stack([np.full(nw + 1, L), y])])
+    lw = np.column_stack([left[:-1], left[1:]])        # upward: right-hand normal +x
+    rw = np.column_stack([right[1:], right[:-1]])      # downward: right-hand normal -x
+    cells = {"line": np.vstack([mesh.cells["line"], lw, rw])}
+    nodes = dict(mesh.node_sets, left_wall=left, right_wall=right)
+    wet = np.vstack([mesh.face_sets["wet"], lw, rw])
+    return StructureMesh(pts, cells, nodes, {"wet": wet})
+
+
 class PlateHydrostatic(Scene):
     name = "plate-hydrostatic"
     summary = "water column on a clamped elastic plate: mid-span deflection vs -6.86e-5 m"
@@ -59,6 +87,10 @@ class PlateHydrostatic(Scene):
         Param("contact_damping", 0.5, "contact damping zeta [-]", lo=0.0, hi=2.0),
         Param("subcycle", True, "sub-cycle the structure (else its stable dt limits the coupled dt)"),
         Param("dt_max", 0.0, "cap of the coupled time step [s]; 0: none", lo=0.0),
+        Param("walls", "particles", "side walls: 'particles' (boundary particles) or 'faces' (fixed structure "
+              "faces, one-sided, the paper's way)", choices=("particles", "faces")),
+        Param("wall_speed", 0.0, "walls = faces: the right wall moves toward the water at this prescribed "
+              "speed [m/s] (0: fixed)", lo=0.0),
         Param("v_water", 0.0, "initial downward speed of the whole water column [m/s] (0: at rest; > 0: the "
               "column strikes the plate at t = 0, water hammer p = rho0 c0 v_water)", lo=0.0),
         Param("t_end", 0.6, "simulated end time [s]", lo=0.0),
@@ -79,7 +111,9 @@ class PlateHydrostatic(Scene):
         fc = fluid_config(cfg, dim=2)
         water = lattice((0, 0), (L, Hw), dx, 2)
         lay = cfg["layers"]
-        walls = box_walls((0, -lay * dx), (L, 1.2 * Hw), dx, 2, lay, sides=[(0, 0), (0, 1)])
+        faces = cfg["walls"] == "faces"
+        walls = np.zeros((0, 3)) if faces else box_walls((0, -lay * dx), (L, 1.2 * Hw), dx, 2, lay,
+                                                         sides=[(0, 0), (0, 1)])
         P = new_particles(water, walls)
         initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2)
         if cfg["v_water"] > 0:
@@ -90,12 +124,20 @@ class PlateHydrostatic(Scene):
         base = StructureMesh.line(ne, L)
         conn = base.cells["line"]
         mesh = StructureMesh(base.points, {"line": conn}, dict(base.node_sets), {"wet": conn[:, ::-1].copy()})
+        if faces:
+            mesh = side_wall_faces(mesh, L, 1.2 * Hw, L / ne)
         s = Structure(mesh, name="plate")
         mat = Material(cfg["E"], cfg["nu"], cfg["rho_s"])
         sec = BeamSection.rectangle(mat, 1.0, cfg["h"], plane_strain=True, rotary_scale=cfg["rotary_scale"])
         s.add_beams(sec)
         s.fix("start")
         s.fix("end")
+        if faces:
+            s.fix("left_wall")
+            s.fix("right_wall", "rotations")
+            s.fix("right_wall", "uy")
+            u = cfg["wall_speed"]
+            s.prescribe("right_wall", "ux", lambda t: -u, kind="velocity")
         s.set_gravity([0.0, -fc.g])
         if cfg["zeta"] > 0:
             # dry clamped-clamped first mode: (4.73004 / L)^2 sqrt(E' I / (rho A))
@@ -108,14 +150,22 @@ class PlateHydrostatic(Scene):
                           subcycle=cfg["subcycle"], dt_max=dt_max)
         mid = ne // 2
         k_mid = int(np.searchsorted(coupled.nodes, mid))
+        plate_k = np.searchsorted(coupled.nodes, np.arange(ne + 1))
+        sides = {w: np.searchsorted(coupled.nodes, mesh.node_sets[f"{w}_wall"]) for w in ("left", "right")} \
+            if faces else {}
 
         def sampler(model):
             c = model.c
-            return {"gauges.csv": {"w_mid": float(c.interface_positions()[k_mid, 1]),
-                                   "load": float(-c.F.f_nodes[:, 1].sum()),
-                                   "load_mean": float(-model.mean_force()[:, 1].sum()),
-                                   "substeps": float(c.S.substeps if c.S is not None else 0)},
-                    "energy.csv": c.energies()}
+            g = {"w_mid": float(c.interface_positions()[k_mid, 1]),
+                 "load": float(-c.F.f_nodes[plate_k, 1].sum()),
+                 "load_mean": float(-model.mean_force()[plate_k, 1].sum()),
+                 "substeps": float(c.S.substeps if c.S is not None else 0)}
+            if sides:
+                f = model.mean_force()
+                g["load_left"] = float(-f[sides["left"], 0].sum())    # pushes the wall outward: -x
+                g["load_right"] = float(f[sides["right"], 0].sum())
+                g["x_right"] = float(c.interface_positions()[sides["right"][0], 0])
+            return {"gauges.csv": g, "energy.csv": c.energies()}
         return CoupledModel(coupled, sampler, n_elements=ne)
 
     def metrics(self, model, series, cfg):
@@ -128,8 +178,14 @@ class PlateHydrostatic(Scene):
         w = float(np.mean(np.asarray(g["w_mid"])[late]))
         load_ref = 1000.0 * 9.81 * cfg["Hw"] * cfg["L"]
         load = float(np.mean(np.asarray(g["load"])[late]))
+        out = {}
+        if "load_left" in g:
+            # hydrostatic side load rho g H^2 / 2 on the fixed left wall (H from the volume)
+            H = cfg["Hw"] * cfg["L"] / (np.asarray(g["x_right"])[late] - 0.0)
+            side_ref = float(np.mean(0.5 * 1000.0 * 9.81 * H ** 2))
+            out["side_load_error_rel"] = abs(float(np.mean(np.asarray(g["load_left"])[late])) / side_ref - 1.0)
         return {"deflection": w, "deflection_ref": w_ref, "deflection_error_rel": abs(w / w_ref - 1.0),
-                "load_error_rel": abs(load / load_ref - 1.0),
+                "load_error_rel": abs(load / load_ref - 1.0), **out,
                 "substeps": float(np.max(g["substeps"])),
                 "coupling_share": float(series["coupling.csv"]["coupling_share"][-1]),
                 "crossings": float(series["coupling.csv"]["crossings"][-1])}

@@ -1,5 +1,6 @@
 """Coupled scenes: every scene runs a few steps through the runner (run contract, no
-crossings, interface balance); plate-hydrostatic meets its deflection target at dx = 0.1;
+crossings, interface balance); plate-hydrostatic meets its deflection target at dx = 0.1, also with
+its side walls as structure faces (fixed or with prescribed motion);
 floating-box meets its heave-period target at dx = 0.025 (its draft target does not hold
 there: strict xfail); a rigid body entering water at 30 m/s stays bounded."""
 import json
@@ -40,6 +41,32 @@ def test_plate_hydrostatic_deflection(tmp_path):
     assert m["deflection_error_rel"] < 0.05
     assert m["load_error_rel"] < 0.01
     assert m["crossings"] == 0
+
+
+def test_tank_walls_as_structure_faces(tmp_path):
+    """The side walls as fixed structure faces (no wall particles): the plate's deflection and
+    the hydrostatic side load rho g H^2 / 2 on each wall (measured at dx 0.1, 0.6 s: 3.0 % and
+    4.5 %; at 0.05: 0.8 % and 0.3 %, as with wall particles)."""
+    s = run(get("plate-hydrostatic"), {"dx": 0.1, "walls": "faces", "output_dt": 0.0, "progress_s": 0.0},
+            tmp_path)
+    m = s["metrics"]
+    assert s["particles"] == 10 * 20               # water only
+    assert m["deflection_error_rel"] < 0.05
+    assert m["side_load_error_rel"] < 0.08
+    assert m["crossings"] == 0
+
+
+def test_tank_wall_face_with_prescribed_motion(tmp_path):
+    """The right wall moves into the water at a prescribed 0.05 m/s (3 cm in 0.6 s): it follows
+    its prescription, no particle passes it, and the fixed left wall carries the hydrostatic
+    load of the risen column (measured 1.3 %)."""
+    s = run(get("plate-hydrostatic"), {"dx": 0.1, "walls": "faces", "wall_speed": 0.05, "output_dt": 0.0,
+                                       "progress_s": 0.0}, tmp_path)
+    m = s["metrics"]
+    g = np.genfromtxt(tmp_path / "gauges.csv", delimiter=",", names=True)
+    assert np.allclose(g["x_right"], 1.0 - 0.05 * g["t"], atol=1e-9)
+    assert m["crossings"] == 0
+    assert m["side_load_error_rel"] < 0.05
 
 
 @pytest.fixture(scope="module")
