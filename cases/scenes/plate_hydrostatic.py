@@ -180,8 +180,8 @@ class PlateHydrostatic(Scene):
         load = float(np.mean(np.asarray(g["load"])[late]))
         out = {}
         if "load_left" in g:
-            # hydrostatic side load rho g H^2 / 2 on the fixed left wall (H from the volume)
-            H = cfg["Hw"] * cfg["L"] / (np.asarray(g["x_right"])[late] - 0.0)
+            # hydrostatic side load rho g H^2 / 2 on the fixed left wall (at x = 0; H from the area)
+            H = cfg["Hw"] * cfg["L"] / np.asarray(g["x_right"])[late]
             side_ref = float(np.mean(0.5 * 1000.0 * 9.81 * H ** 2))
             out["side_load_error_rel"] = abs(float(np.mean(np.asarray(g["load_left"])[late])) / side_ref - 1.0)
         return {"deflection": w, "deflection_ref": w_ref, "deflection_error_rel": abs(w / w_ref - 1.0),
