@@ -67,8 +67,11 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
-    for vname, vset in _variants(scene, fixed):
+    variants = _variants(scene, fixed)
+    total, k = len(variants) * len(values), 0
+    for vname, vset in variants:
         for val in values:
+            k += 1
             settings = dict(scene.report_overrides)
             settings.update(vset)
             settings.update(fixed)
@@ -78,8 +81,9 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
             if s is not None:
                 print(f"{tag}: reused the finished run in {out / tag}", flush=True)
             else:
+                print(f"{tag}: running ({k} of {total}; progress on stderr)", flush=True)
                 try:
-                    s = run(scene, settings, out / tag, quiet=True)
+                    s = run(scene, settings, out / tag)
                 except RunFailed as exc:
                     print(f"{tag}: failed: {exc}")
                     continue

@@ -414,7 +414,7 @@ class Stokes294(StokesScene):
     summary = "2D periodic tank, second-order Stokes wave H 16 m, L 294 m, depth 24 m (paper fig. 2)"
     H_default, L_default, depth_default, dx_default, c0_default = 16.0, 294.0, 24.0, 0.5, 80.0
     report_values = (2.0, 1.0, 0.5)  # H/dx = 8, 16, 32
-    report_overrides = {"output_dt": 0.0, "progress_s": 0.0}
+    report_overrides = {"output_dt": 0.0}
     report_variants = REPORT_VARIANTS
 
 
@@ -422,7 +422,7 @@ class Stokes735(StokesScene):
     name = "stokes-73.5"
     summary = "2D periodic tank, second-order Stokes wave H 4 m, L 73.5 m, depth 6 m (paper fig. 3)"
     report_values = (0.5, 0.25, 0.125)  # H/dx = 8, 16, 32
-    report_overrides = {"output_dt": 0.0, "progress_s": 0.0}
+    report_overrides = {"output_dt": 0.0}
     report_variants = REPORT_VARIANTS
 
 
