@@ -87,8 +87,9 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     t_wall0 = time.perf_counter()
     model = scene.build(cfg)
     if (cfg["restart_dt"] > 0 or state is not None) and not getattr(model, "restartable", True):
-        raise ConfigError(f"scene '{scene.name}' cannot be restarted (restart of coupled runs is not "
-                          f"implemented): restart_dt must be 0 (is {cfg['restart_dt']!r}) and no --restart")
+        raise ConfigError(f"scene '{scene.name}' cannot be restarted here (restart of coupled runs under "
+                          f"mpiexec is not implemented): restart_dt must be 0 (is {cfg['restart_dt']!r}) "
+                          f"and no --restart")
     config = {"scene": scene.name, "parameters": cfg}
     if root:
         output.write_json(out / "config.json", config)

@@ -405,6 +405,56 @@ class Coupled:
             participant.signal_failure()
             participant.advance(dt)
 
+    # -- restart ----------------------------------------------------------------------------
+    #: (owner, attribute) pairs of the coupling's own state between two windows, besides the
+    #: fluid's and the structure's: the mailboxes, the interface motion and forces the sides
+    #: hold, the contact counters (one process only)
+    _STATE = (("", "t"), ("", "steps"), ("", "dt"),
+              ("tr", "_motion"), ("tr", "_forces"), ("tr", "_agreed"),
+              ("ps", "_motion"), ("ps", "_force"), ("ps", "_force_in"), ("ps", "_fresh_motion"),
+              ("ps", "_fresh_force"), ("ps", "windows"),
+              ("pf", "_motion"), ("pf", "_force"), ("pf", "_force_in"), ("pf", "_fresh_motion"),
+              ("pf", "_fresh_force"), ("pf", "windows"),
+              ("S", "v_secant"), ("S", "substeps"),
+              ("F", "xn"), ("F", "vn"), ("F", "f_part"), ("F", "k_part"), ("F", "f_nodes"),
+              ("F", "k_nodes"), ("F", "_crossings_local"), ("F", "_stepping"),
+              ("contact", "stats"), ("contact", "crossings"))
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The full state of a one-process coupled run between two windows: the fluid's
+        (FluidSolver.state, 'f_' keys), the structure's ('s_') and the coupling's ('c_')."""
+        if self.tr.ranks > 1:
+            raise NotImplementedError("restart of a coupled run under mpiexec is not implemented")
+        st = {"f_" + k: v for k, v in self.fluid_solver.state().items()}
+        st.update({"s_" + k: v for k, v in self.structure.state().items()})
+        for owner, name in self._STATE:
+            obj = getattr(self, owner) if owner else self
+            if hasattr(obj, name):
+                st[f"c_{owner}.{name}"] = np.array(getattr(obj, name), copy=True)
+        return st
+
+    def load_state(self, st: dict[str, np.ndarray]) -> None:
+        if self.tr.ranks > 1:
+            raise NotImplementedError("restart of a coupled run under mpiexec is not implemented")
+        self.fluid_solver.load_state({k[2:]: v for k, v in st.items() if k.startswith("f_")})
+        self.structure.load_state({k[2:]: v for k, v in st.items() if k.startswith("s_")})
+        for owner, name in self._STATE:
+            key = f"c_{owner}.{name}"
+            if key not in st:
+                continue
+            obj = getattr(self, owner) if owner else self
+            cur, a = getattr(obj, name, None), np.asarray(st[key])
+            if isinstance(cur, np.ndarray) and cur.shape == a.shape:
+                cur[...] = a
+            elif a.dtype == np.bool_:
+                setattr(obj, name, bool(a))
+            elif np.issubdtype(a.dtype, np.integer):
+                setattr(obj, name, int(a))
+            elif a.ndim == 0:
+                setattr(obj, name, float(a))
+            else:
+                setattr(obj, name, a.copy())
+
     def finalize(self) -> None:
         """End of the run on every rank (after the last step): closes both participants."""
         for part in (self.ps, self.pf):

@@ -85,8 +85,10 @@ def box_mesh(x0, y0, B, Hb, ds):
 class CoupledModel:
     """cases Model of a Coupled run: steps the coupling, samples with ``sampler(model)``."""
 
-    #: the runner refuses restart_dt > 0 and --restart (the coupling's state is not saved)
-    restartable = False
+    @property
+    def restartable(self) -> bool:
+        """One process only: the runner refuses restart_dt > 0 and --restart under mpiexec."""
+        return self.c.tr.ranks == 1
 
     def __init__(self, coupled: Coupled, sampler, n_elements: int = 0):
         self.c = coupled
@@ -151,10 +153,15 @@ class CoupledModel:
         return out
 
     def state(self):
-        raise NotImplementedError("restart of a coupled run is not implemented")
+        st = self.c.state()
+        if hasattr(self, "_imp"):
+            st["model.imp"], st["model.tw"] = self._imp.copy(), np.array(self._tw)
+        return st
 
     def load_state(self, st):
-        raise NotImplementedError("restart of a coupled run is not implemented")
+        self.c.load_state(st)
+        if "model.imp" in st:
+            self._imp, self._tw = np.array(st["model.imp"], copy=True), float(st["model.tw"])
 
     def last_good_state(self):
         return self.c.fluid_solver.last_good_state() if self.c.F is not None else {}

@@ -84,12 +84,45 @@ def test_restart_bit_for_bit(tmp_path):
     assert np.array_equal(m1.point_data["velocity"][o1], m2.point_data["velocity"][o2])
 
 
-def test_coupled_restart_refused_before_any_step(tmp_path):
-    """Coupled scenes cannot restart yet: restart_dt > 0 stops with a message naming it
-    before the first step (not a run whose restart files cannot be read)."""
+def test_coupled_restart_bit_for_bit(tmp_path):
+    """A coupled run (fluid, sub-cycled elastic plate, contact) stopped and continued repeats
+    the uninterrupted one bit for bit: every sampled series after the restart (the wall-time
+    share of the coupling aside)."""
+    sc = get("plate-hydrostatic")
+    base = {"dx": 0.1, "t_end": 0.1, "output_dt": 0.0, "sample_dt": 0.002}
+    full = run(sc, dict(base, restart_dt=0.06), tmp_path / "full", quiet=True)
+    st = np.load(tmp_path / "full" / "restart.npz")
+    assert 0.06 <= float(st["m_c_.t"]) < 0.07
+    cont = run(sc, {}, tmp_path / "cont", restart=tmp_path / "full" / "restart.npz", quiet=True)
+    assert cont["steps"] == full["steps"]
+    for name in ("gauges.csv", "energy.csv", "coupling.csv"):
+        a = np.loadtxt(tmp_path / "full" / name, delimiter=",", skiprows=1)
+        b = np.loadtxt(tmp_path / "cont" / name, delimiter=",", skiprows=1)
+        if name == "coupling.csv":
+            a, b = a[:, :-1], b[:, :-1]          # last column: coupling_share (wall time)
+        assert a.shape == b.shape and np.array_equal(a, b), name
+    assert cont["metrics"]["deflection"] == full["metrics"]["deflection"]
+
+
+def test_coupled_restart_refused_under_mpi(tmp_path):
+    """Under mpiexec (several ranks) a coupled model says it cannot restart, and the runner
+    stops before the first step with a message naming restart_dt."""
     from cases.scene import ConfigError
+    sc = get("plate-hydrostatic")
+    m = sc.build(sc.resolve({"dx": 0.1}))
+    assert m.restartable
+    m.c.tr.ranks = 2                              # as an MPI transport of two ranks would say
+    assert not m.restartable
+    with pytest.raises(NotImplementedError, match="mpiexec"):
+        m.state()
+
+    class Mpi(type(sc)):
+        def build(self, cfg):
+            model = super().build(cfg)
+            model.c.tr.ranks = 2
+            return model
     with pytest.raises(ConfigError, match="restart_dt must be 0"):
-        run(get("plate-hydrostatic"), {"dx": 0.1, "restart_dt": 0.01, "output_dt": 0.0}, tmp_path, quiet=True)
+        run(Mpi(), {"dx": 0.1, "restart_dt": 0.01, "output_dt": 0.0}, tmp_path, quiet=True)
     assert not (tmp_path / "summary.json").exists()
 
 
