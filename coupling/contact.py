@@ -234,6 +234,20 @@ def _project2(p0, p1, xa, xb):
     return s, d, nx, ny, L
 
 
+@njit(cache=True, inline="always")
+def _react_2d(f_nodes, xn, a, b, s, px, py, Fx, Fy, nx, ny, L):
+    """The reaction -F of a force F on a particle at p from face (a, b): at its point q(s) with
+    the weights (1 - s, s), plus the couple that makes the moment exact: gamma = ((p - q) x
+    F) / L, -gamma n on a and +gamma n on b."""
+    qx = (1.0 - s) * xn[a, 0] + s * xn[b, 0]
+    qy = (1.0 - s) * xn[a, 1] + s * xn[b, 1]
+    g = ((px - qx) * Fy - (py - qy) * Fx) / L
+    f_nodes[a, 0] -= (1.0 - s) * Fx + g * nx
+    f_nodes[a, 1] -= (1.0 - s) * Fy + g * ny
+    f_nodes[b, 0] -= s * Fx - g * nx
+    f_nodes[b, 1] -= s * Fy - g * ny
+
+
 @njit(cache=True)
 def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, zeta_w,
                lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, prev, nxt, k_nodes, end_e=0.0):
@@ -290,16 +304,7 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             a_out[i, 1] += acc * uy
             Fx = F * ux
             Fy = F * uy
-            # reaction at q with weights (1 - s, s), plus the couple that makes the moment
-            # exact: gamma = ((p - q) x F) / L, -gamma n on a and +gamma n on b
-            qx = (1.0 - s) * xn[a, 0] + s * xn[b, 0]
-            qy = (1.0 - s) * xn[a, 1] + s * xn[b, 1]
-            mz = (x[i, 0] - qx) * Fy - (x[i, 1] - qy) * Fx
-            g = mz / L
-            f_nodes[a, 0] -= (1.0 - s) * Fx + g * nx
-            f_nodes[a, 1] -= (1.0 - s) * Fy + g * ny
-            f_nodes[b, 0] -= s * Fx - g * nx
-            f_nodes[b, 1] -= s * Fy - g * ny
+            _react_2d(f_nodes, xn, a, b, s, x[i, 0], x[i, 1], Fx, Fy, nx, ny, L)
             kk = m[i] * w2
             _add_k2(k_nodes, a, (1.0 - s) * kk, ux, uy)
             _add_k2(k_nodes, b, s * kk, ux, uy)
@@ -523,12 +528,7 @@ def tied_2d(x, v, m, row_of_gid, r0, r1, tie_gid, tie_face, tie_s, tie_d, xn, vn
         a_out[i, 1] += ay
         Fx = m[i] * ax
         Fy = m[i] * ay
-        mz = (x[i, 0] - qx) * Fy - (x[i, 1] - qy) * Fx
-        g = mz / L
-        f_nodes[a, 0] -= (1.0 - s) * Fx + g * nx
-        f_nodes[a, 1] -= (1.0 - s) * Fy + g * ny
-        f_nodes[b, 0] -= s * Fx - g * nx
-        f_nodes[b, 1] -= s * Fy - g * ny
+        _react_2d(f_nodes, xn, a, b, s, x[i, 0], x[i, 1], Fx, Fy, nx, ny, L)
         kk = m[i] * w2   # isotropic spring: k I with the weights of q
         k_nodes[a, 0] += (1.0 - s) * kk
         k_nodes[a, 4] += (1.0 - s) * kk
@@ -677,13 +677,7 @@ def completion_2d(x, v, rho, p, m, kind, n, r0, r1, xv, vf, vs, varea, xn, vn, f
                     L = math.sqrt(tx * tx + ty * ty)
                     nx = ty / L
                     ny = -tx / L
-                    qx = (1.0 - s) * xn[a, 0] + s * xn[b, 0]
-                    qy = (1.0 - s) * xn[a, 1] + s * xn[b, 1]
-                    g = ((x[i, 0] - qx) * Fy - (x[i, 1] - qy) * Fx) / L
-                    f_nodes[a, 0] -= (1.0 - s) * Fx + g * nx
-                    f_nodes[a, 1] -= (1.0 - s) * Fy + g * ny
-                    f_nodes[b, 0] -= s * Fx - g * nx
-                    f_nodes[b, 1] -= s * Fy - g * ny
+                    _react_2d(f_nodes, xn, a, b, s, x[i, 0], x[i, 1], Fx, Fy, nx, ny, L)
                     fsum += math.sqrt(Fx * Fx + Fy * Fy)
                     npair += 1
         a_out[i, 0] += ax
