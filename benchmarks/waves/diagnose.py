@@ -5,6 +5,16 @@
     ... surface ... linear=1       # the floor at the linear frequency (amplitude_dispersion=false)
     ... free dx=0.5 depth=24 periods=3   # free wave: floor fixed, deep tank (decay, period)
     python benchmarks/waves/diagnose.py layer                        # potential-flow amplifier
+    ... profile dx=0.5 developed=true periods=4 [alpha=...]   # the drift of every label row
+
+``profile`` follows every water particle and prints, per label depth, the mean drift over
+windows of two periods (mean x over the window's first and last period) against the Stokes
+drift U_s(z0), the vertical orbit height against the theory's 2 a e^{k z0}, and how the top
+row's drift varies with the label x0 (amplitude of its first harmonic in k x0); beside it the
+surface excess that viscous streaming would give (Longuet-Higgins 1953, Phil. Trans. A 245:
+the Lagrangian mean shear at a free surface is twice the Stokes drift's, the excess vorticity
+2 k U_s(0) diffusing down over sqrt(nu t): excess at the surface 4 k U_s(0) sqrt(nu t / pi)),
+with nu = alpha h c0 / 8 (2D Monaghan viscosity).
 
 ``surface`` prints per period, at each level gauge: the gauge's height (max - min), the
 theory's, the height of the top particle row interpolated at the gauge, the theory's for that
@@ -135,6 +145,64 @@ def free(periods=3.0, **vals):
     return rec
 
 
+def profile(periods=4.0, **vals):
+    sc = get("stokes-73.5")
+    vals.setdefault("output_dt", "0")
+    cfg = sc.resolve({k: str(v) for k, v in vals.items()})
+    m = sc.build(cfg)
+    S, P, w = m.solver, m.solver.P, m.wave
+    L, dx, d, T, k = cfg["L"], cfg["dx"], cfg["depth"], m.wave.T, m.wave.k
+    n = P.n_local
+    fl = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
+    gids, lab = P.gid[fl].copy(), P.x0[fl].copy()
+    rows = np.round((lab[:, 1] + d) / dx - 0.5).astype(np.int64)
+    nr = rows.max() + 1
+    z0 = -d + (np.arange(nr) + 0.5) * dx
+    ts, xs, ys, tn, t0 = [], [], [], 0.0, time.time()
+    while S.t < periods * T - 1e-9:
+        if S.t >= tn - 1e-12:
+            nn = P.n_local
+            at = np.empty(int(P.gid[:nn].max()) + 1, dtype=np.int64)
+            at[P.gid[:nn]] = np.arange(nn)
+            idx = at[gids]
+            ts.append(S.t)
+            xs.append(P.x[idx, 0].copy())
+            ys.append(P.x[idx, 1].copy())
+            tn += T / 50
+        S.step()
+    t, X, Y = np.array(ts), np.array(xs), np.array(ys)
+    X -= L * np.vstack([np.zeros((1, X.shape[1])), np.cumsum(np.round(np.diff(X, axis=0) / L), axis=0)])
+    Us = w.stokes_drift(z0)
+    fc = S.cfg
+    nu = fc.alpha * fc.h * fc.c0 / 8.0
+    print(f"wall {time.time() - t0:.0f} s, {P.n_local} particles, T = {T:.4f} s, nu = alpha h c0/8 = {nu:.3g} m^2/s")
+    depths = [q * dx for q in range(0, 4)] + [1.0, 2.0, 4.0]
+    picks = sorted({min(nr - 1, max(0, nr - 1 - int(round(z / dx)))) for z in depths}, reverse=True)
+    for p0 in range(0, int(periods) - 2):
+        a = (t >= p0 * T - 1e-9) & (t < (p0 + 1) * T - 1e-9)
+        b = (t >= (p0 + 2) * T - 1e-9) & (t < (p0 + 3) * T - 1e-9)
+        win = a | b | ((t >= (p0 + 1) * T - 1e-9) & (t < (p0 + 2) * T - 1e-9))
+        cells = []
+        for r in picks:
+            sel = rows == r
+            dr = (X[b][:, sel].mean(0) - X[a][:, sel].mean(0)) / (2 * T)
+            hz = np.ptp(Y[win][:, sel], axis=0).mean() / (2 * w.a * math.exp(k * z0[r]))
+            cells.append(f"{z0[r]:6.2f}: {dr.mean() / Us[r]:.2f} ({hz:.3f})")
+        sel = rows == nr - 1
+        dr = (X[b][:, sel].mean(0) - X[a][:, sel].mean(0)) / (2 * T) / Us[nr - 1]
+        x0 = lab[sel, 0]
+        A = np.column_stack([np.ones_like(x0), np.cos(k * x0), np.sin(k * x0)])
+        c = np.linalg.lstsq(A, dr, rcond=None)[0]
+        tm = (p0 + 1.5) * T
+        lh = 4 * k * math.sqrt(nu * tm / math.pi)
+        # all water: mean drift against the depth mean of U_s (the theory's mass transport / d)
+        allw = (X[b].mean(0) - X[a].mean(0)).mean() / (2 * T)
+        print(f"periods {p0}-{p0 + 2}: drift/U_s (orbit height/theory) at z0 " + " | ".join(cells)
+              + f" || top row: x0-harmonic {np.hypot(c[1], c[2]):.2f}; streaming excess {lh:.2f}"
+              + f" || all water {allw:.3f} m/s, theory {Us.mean():.3f}")
+    return t, X, Y
+
+
 def layer():
     """Forced linear potential flow in -d < z < 0, floor moved on the deep-water orbit: the
     surface height over H when the fluid's restoring is g k (1 + eps) (fluid/wavemaker.py)."""
@@ -155,7 +223,9 @@ if __name__ == "__main__":
         layer()
     else:
         per = float(args.pop("periods", 3))
-        if cmd == "surface":
+        if cmd == "profile":
+            profile(per, **args)
+        elif cmd == "surface":
             surface(per, relax=args.pop("relax", "0") == "1", linear=args.pop("linear", "0") == "1", **args)
         else:
             free(per, **args)
