@@ -15,8 +15,10 @@ Two loops over the Verlet lists (neighbours.py), one per stage of the leap-frog 
   not diffused:  + delta h c0 sum_j 2 (rho_ji - rho^H_ji) (x_ji . grad_i W_ij)/|x_ij|^2 V_j,
   rho^H_ji = rho0 g.x_ji / c0^2  (fluid-fluid pairs)
 
-and the quantities of the time-step limits (integrator.py). Boundary rows get D rho/Dt only
-(dynamic boundary particles, Crespo et al. 2007, CMC 5): their motion is prescribed.
+and the quantities of the time-step limits (integrator.py). Boundary rows get D rho/Dt only,
+summed over their fluid neighbours (dynamic boundary particles, Crespo et al. 2007, CMC 5):
+their motion is prescribed, and walls that deform among themselves (a wave floor) must not
+compress themselves.
 """
 from __future__ import annotations
 
@@ -81,12 +83,15 @@ def continuity(x, v, rho, m, V, kind, i0, i1, nbr_start, nbr, kernel_id, h, s,
         vi1 = v[i, 1]
         vi2 = v[i, 2]
         rhoi = rho[i]
-        diffuse = dcoef != 0.0 and kind[i] == FLUID  # delta = 0: the term is not computed
+        fluid_i = kind[i] == FLUID
+        diffuse = dcoef != 0.0 and fluid_i  # delta = 0: the term is not computed
         dr = 0.0
         dd = 0.0
         kk = nbr_start[i]
         for k in range(nbr_start[i], nbr_start[i + 1]):
             j = nbr[k]
+            if not fluid_i and kind[j] != FLUID:
+                continue  # a wall row's density follows the fluid only (boundary rows: no pairs)
             d0 = xi0 - x[j, 0]
             d1 = xi1 - x[j, 1]
             d2 = xi2 - x[j, 2]

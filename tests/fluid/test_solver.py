@@ -208,3 +208,41 @@ def test_artificial_viscosity_acts_on_approaching_pairs_only(approach):
         assert abs(extra[0, 0] + extra[1, 0]) < 1e-12 * abs(extra[0, 0])  # equal masses: symmetric
     else:
         assert np.all(extra == 0.0)
+
+
+def test_wall_density_follows_the_fluid_only():
+    """Dynamic boundary particles (Crespo et al. 2007): a wall row's D rho/Dt sums over its fluid
+    neighbours only. Walls that deform among themselves (the wave floor, whose rows follow the
+    orbits of their own labels) would otherwise change their density with the truncated
+    kernel's divergence of their prescribed motion: the floor of stokes-73.5 reached 1175 kg/m^3
+    (480 kPa, hydrostatic 60 kPa) within 3 periods and set the time step."""
+    dx = 0.01
+    fluid = lattice((0, 0), (0.2, 0.1), dx, 2)
+    wall = lattice((0, -0.06), (0.2, 0.0), dx, 2)
+    P = new_particles(fluid, wall)
+    n = P.n_local
+    P.rho[:n] = 1000.0
+    P.m[:n] = 1000.0 * dx * dx
+    cfg = FluidConfig(dim=2, dx=dx, c0=20.0, g=0.0, delta=0.0)
+    S = FluidSolver(cfg, P)  # sorts the rows
+    w = np.nonzero(P.kind[:n] == Kind.BOUNDARY)[0]
+    f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
+    P.v[w, 0] = 0.5 * P.x[w, 1]  # the wall rows shear and stretch among themselves
+    P.v[w, 1] = 0.3 * P.x[w, 0]
+    S._continuity()
+    # wall rows far from the fluid (beyond the support 2h) have no rate at all ...
+    far = w[P.x[w, 1] < -2 * S.h - 1e-12]
+    assert len(far) > 0 and np.all(P.drho[far] == 0.0)
+    # ... the rows within reach of the fluid see the fluid's part of the field only
+    P.v[f, 0] = 0.5 * P.x[f, 1]
+    P.v[f, 1] = 0.3 * P.x[f, 0]
+    S._continuity()
+    near = np.setdiff1d(w, far)
+    assert np.max(np.abs(P.drho[near])) > 0.0  # the field has a divergence that the sums see
+    assert np.all(P.drho[far] == 0.0)
+    P.v[w] = 0.0
+    P.v[f] = 0.0
+    P.v[f, 1] = -0.1  # fluid moving down onto a fixed wall compresses the wall rows it reaches
+    S._continuity()
+    top = w[P.x[w, 1] > -dx]
+    assert np.all(P.drho[top] > 0.0) and np.all(P.drho[far] == 0.0)
