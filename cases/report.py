@@ -10,8 +10,9 @@ Each run goes to ``OUT/[VARIANT_]PARAM_VALUE``. A folder that already holds a fi
 (summary.json) of the same scene with the same resolved parameters, output-only settings
 (``OUTPUT_ONLY``: frame, restart and progress intervals) aside, is reused instead of run again:
 an interrupted report resumes where it stopped, and a long run made with ``cases run`` can be
-moved into the report's folder. The parameters are compared, not the code: after a change to
-the solver, ``rerun=True`` (``--rerun``) runs everything again.
+moved into the report's folder. The code is compared too (the summary's ``code`` digest,
+cases/provenance.py): a run made by other code, or by a version that did not record one, is
+run again. ``rerun=True`` (``--rerun``) runs everything again regardless.
 """
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ import json
 from pathlib import Path
 
 from . import output
+from .provenance import code_digest
 from .runner import RunFailed, run
 from .scene import OUTPUT_ONLY
 
@@ -40,12 +42,18 @@ def _variants(scene, fixed: dict) -> list[tuple[str, dict]]:
 
 
 def _finished(scene, settings: dict, folder: Path) -> dict | None:
-    """The summary of a completed run in ``folder`` with the parameters ``settings`` resolve to
-    (output-only ones aside), or None. The summary's own parameters are compared (config.json
-    is written when a run starts, so it may belong to a later run that did not finish)."""
+    """The summary of a completed run in ``folder`` by this code with the parameters
+    ``settings`` resolve to (output-only ones aside), or None. The summary's own parameters are
+    compared (config.json is written when a run starts, so it may belong to a later run that
+    did not finish)."""
     try:
         summary = json.loads((folder / "summary.json").read_text())
     except (OSError, ValueError):
+        return None
+    if summary.get("code") != code_digest():
+        if summary.get("status") == "completed":
+            print(f"{folder}: made by other code (digest {summary.get('code')}, now "
+                  f"{code_digest()}): running it again", flush=True)
         return None
     have = summary.get("parameters", {})
     want = json.loads(json.dumps(scene.resolve(settings), default=output._jsonable))  # as stored

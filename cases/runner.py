@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import output
+from .provenance import code_digest
 from .scene import ConfigError, Scene
 
 RESTART_FILE = "restart.npz"
@@ -193,6 +194,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         "steps": int(model.steps),
         "t": float(model.t),
         "wall_s": wall,
+        "code": code_digest(),
         "metrics": metrics,
     }
     if root:

@@ -64,3 +64,26 @@ def test_report_reuses_finished_runs(tmp_path, capsys):
     summary.write_text(json.dumps(data))
     report(sc, [0.1], {**fixed, "c0": "30"}, tmp_path)
     assert "reused" not in capsys.readouterr().out
+
+
+def test_report_reruns_a_run_made_by_other_code(tmp_path, capsys):
+    """The summary records a digest of the solver's sources; a finished run whose digest differs
+    (other code, or a summary from before digests) is run again, not mixed into the report."""
+    from cases.provenance import code_digest
+    sc = get("hydrostatic")
+    fixed = {"t_end": "0.1", "output_dt": "0"}
+    report(sc, [0.1], fixed, tmp_path)
+    summary = tmp_path / "dx_0.1" / "summary.json"
+    data = json.loads(summary.read_text())
+    assert data["code"] == code_digest() and len(data["code"]) == 16
+    capsys.readouterr()
+    report(sc, [0.1], fixed, tmp_path)
+    assert "reused" in capsys.readouterr().out
+    for stale in ("0123456789abcdef", None):
+        data["code"] = stale
+        summary.write_text(json.dumps(data))
+        report(sc, [0.1], fixed, tmp_path)
+        out = capsys.readouterr().out
+        assert "made by other code" in out and "reused" not in out
+        assert json.loads(summary.read_text())["code"] == code_digest()
+        data = json.loads(summary.read_text())
