@@ -86,6 +86,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     if root:
         out.mkdir(parents=True, exist_ok=True)
     t_wall0 = time.perf_counter()
+    code = code_digest()  # the sources as the run starts (an edit during a long run is not its code)
     model = scene.build(cfg)
     if (cfg["restart_dt"] > 0 or state is not None) and not getattr(model, "restartable", True):
         raise ConfigError(f"scene '{scene.name}' cannot be restarted here (restart of coupled runs under "
@@ -194,7 +195,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         "steps": int(model.steps),
         "t": float(model.t),
         "wall_s": wall,
-        "code": code_digest(),
+        "code": code,
         "metrics": metrics,
     }
     if root:

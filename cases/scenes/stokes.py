@@ -29,9 +29,9 @@ cubic -> Wendland: height_error_rel developed 0.086 -> 0.068 (H/dx 8), 0.074 -> 
 w_tracer_rms_rel 0.61 -> 0.35, 0.56 -> 0.34; height_decay_rel -0.093 -> -0.034, -0.071 ->
 -0.023 (at similar cost: the wider kernel allows a longer time step). At the paper's spacing
 (stokes-294 at dx 0.5 m, the same run as stokes-73.5 at 0.125 m by Froude scaling), ramp /
-developed: height_error_rel 0.048 / 0.046, height_decay_rel 0.030 / -0.016, w_tracer_rms_rel
-0.26 / 0.34 (the top particle row drifts 1.5 x the Stokes drift; d/4 and d/2: 0.10-0.14),
-benchmarks/waves/README.md section 5.
+developed: height_error_rel 0.039 / 0.040, height_decay_rel 0.034 / -0.018, w_tracer_rms_rel
+0.25 / 0.34 (the top particle row drifts 1.4-1.6 x the Stokes drift; d/4 and d/2: 0.07-0.13),
+benchmarks/waves/README.md sections 7 and 8.
 
 Starts: ``developed = false`` ramps the floor over ``ramp_periods`` (default 2, as the paper).
 By default (``twin_ramp = true``) the ramp is two half-amplitude half-cosine ramps
