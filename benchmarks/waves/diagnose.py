@@ -6,6 +6,7 @@
     ... free dx=0.5 depth=24 periods=3   # free wave: floor fixed, deep tank (decay, period)
     python benchmarks/waves/diagnose.py layer                        # potential-flow amplifier
     ... profile dx=0.5 developed=true periods=4 [alpha=...]   # the drift of every label row
+    ... profile ... hold=1         # the water's mean u held at the theory's (no floor-fed current)
 
 ``profile`` follows every water particle and prints, per label depth, the mean drift over
 windows of two periods (mean x over the window's first and last period) against the Stokes
@@ -52,6 +53,23 @@ def relax_drift(model, cfg, tau_periods=0.25):
         z0 = -d + (np.arange(nr) + 0.5) * dx
         us = model.maker.ramp(solver.t)[0] ** 2 * w.stokes_drift(z0)
         P.a[f, 0] -= (um - us)[rows] / tau
+    S.add_force_hook(hook)
+
+
+def hold_transport(model, cfg, tau_periods=0.25):
+    """Force hook: one uniform horizontal acceleration of all water that relaxes its mean u to
+    the depth mean of r^2 U_s(z0) over tau (constant-flux forcing of a periodic channel): takes
+    out the floor-fed mean current and nothing else (profile keeps its shape)."""
+    S, P, w, dx, d = model.solver, model.solver.P, model.wave, cfg["dx"], cfg["depth"]
+    tau = tau_periods * w.T
+    z0 = -d + (np.arange(int(round(d / dx))) + 0.5) * dx
+    us_mean = float(np.mean(w.stokes_drift(z0)))
+
+    def hook(solver):
+        n = P.n_local
+        f = P.kind[:n] == Kind.FLUID
+        um = np.sum(P.m[:n][f] * P.v[:n][f, 0]) / np.sum(P.m[:n][f])
+        P.a[:n][f, 0] -= (um - model.maker.ramp(solver.t)[0] ** 2 * us_mean) / tau
     S.add_force_hook(hook)
 
 
@@ -145,11 +163,13 @@ def free(periods=3.0, **vals):
     return rec
 
 
-def profile(periods=4.0, **vals):
+def profile(periods=4.0, hold=False, **vals):
     sc = get("stokes-73.5")
     vals.setdefault("output_dt", "0")
     cfg = sc.resolve({k: str(v) for k, v in vals.items()})
     m = sc.build(cfg)
+    if hold:
+        hold_transport(m, cfg)
     S, P, w = m.solver, m.solver.P, m.wave
     L, dx, d, T, k = cfg["L"], cfg["dx"], cfg["depth"], m.wave.T, m.wave.k
     n = P.n_local
@@ -224,7 +244,7 @@ if __name__ == "__main__":
     else:
         per = float(args.pop("periods", 3))
         if cmd == "profile":
-            profile(per, **args)
+            profile(per, hold=args.pop("hold", "0") == "1", **args)
         elif cmd == "surface":
             surface(per, relax=args.pop("relax", "0") == "1", linear=args.pop("linear", "0") == "1", **args)
         else:
