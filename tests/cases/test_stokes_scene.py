@@ -108,3 +108,26 @@ def test_default_start_twin_ramp_and_third_order_frequency():
     old = sc.resolve({"twin_ramp": False, "amplitude_dispersion": False})
     assert sc.ramp_times(old, sc.wave(old)) == (pytest.approx(2 * T_lin), 0.0)
     assert sc.ramp_times(sc.resolve({"developed": True}), w) == (0.0, 0.0)
+
+
+def test_wave_floor_keeps_its_pressure():
+    """The floor's wall rows follow the orbits of their own labels, so they deform among
+    themselves; their density must follow the water only (fluid/forces.py). Two periods of the
+    developed start at dx = 0.75 m: every floor particle's pressure stays below 1.5 x the
+    theory's largest at the lowest wall layer, rho g (d + layers dx + a e^{-k d}). Measured: it
+    swings with the wave up to 1.28 x (second wall layer under the crest); summing over the wall
+    neighbours too, the lowest layer swung to 1.78 x here and the floor reached 1,175 kg/m^3
+    (479 kPa, 5.6 x) within 3 periods at dx = 0.5 m."""
+    from fluid.particles import Kind
+    sc = get("stokes-73.5-developed")
+    cfg = sc.resolve({"dx": "0.75", "output_dt": "0"})
+    m = sc.build(cfg)
+    S, P, w = m.solver, m.solver.P, m.wave
+    d, dx = cfg["depth"], cfg["dx"]
+    p_max = 1000.0 * 9.81 * (d + cfg["layers"] * dx + w.a * math.exp(-w.k * d))
+    worst = 0.0
+    while S.t < 2.0 * w.T:
+        S.step()
+        n = P.n_local
+        worst = max(worst, float(P.p[:n][P.kind[:n] == Kind.BOUNDARY].max()))
+    assert worst < 1.5 * p_max, (worst, p_max)
