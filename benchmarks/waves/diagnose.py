@@ -35,7 +35,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from cases.scenes import get  # noqa: E402
-from cases.scenes.stokes import zero_upcrossing_waves  # noqa: E402
+from cases.scenes.stokes import unwrap_periodic, zero_upcrossing_waves  # noqa: E402
 from fluid.particles import Kind  # noqa: E402
 
 
@@ -191,7 +191,7 @@ def profile(periods=4.0, hold=False, **vals):
             tn += T / 50
         S.step()
     t, X, Y = np.array(ts), np.array(xs), np.array(ys)
-    X -= L * np.vstack([np.zeros((1, X.shape[1])), np.cumsum(np.round(np.diff(X, axis=0) / L), axis=0)])
+    X = np.apply_along_axis(unwrap_periodic, 0, X, L)
     Us = w.stokes_drift(z0)
     fc = S.cfg
     nu = fc.alpha * fc.h * fc.c0 / 8.0
