@@ -49,7 +49,8 @@ def dam_break(dim: int, n_target: int):
 
 
 def interacting_pairs(S) -> int:
-    """Pairs of the lists closer than the kernel support (what a step really computes)."""
+    """Pairs of the lists closer than the kernel support (what a step really computes: a wall
+    row lists its fluid neighbours only, so no wall-wall pair is counted)."""
     P = S.P
     n = P.n_local
     starts, nbr = S.search.nbr_start, S.search.nbr

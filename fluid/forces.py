@@ -18,7 +18,7 @@ Two loops over the Verlet lists (neighbours.py), one per stage of the leap-frog 
 and the quantities of the time-step limits (integrator.py). Boundary rows get D rho/Dt only,
 summed over their fluid neighbours (dynamic boundary particles, Crespo et al. 2007, CMC 5):
 their motion is prescribed, and walls that deform among themselves (a wave floor) must not
-compress themselves.
+compress themselves. The lists give a wall row its fluid neighbours only (neighbours.py).
 """
 from __future__ import annotations
 
@@ -90,8 +90,6 @@ def continuity(x, v, rho, m, V, kind, i0, i1, nbr_start, nbr, kernel_id, h, s,
         kk = nbr_start[i]
         for k in range(nbr_start[i], nbr_start[i + 1]):
             j = nbr[k]
-            if not fluid_i and kind[j] != FLUID:
-                continue  # a wall row's density follows the fluid only (boundary rows: no pairs)
             d0 = xi0 - x[j, 0]
             d1 = xi1 - x[j, 1]
             d2 = xi2 - x[j, 2]

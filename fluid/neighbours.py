@@ -5,6 +5,7 @@ radius r_c = r_s + skin and kept while no particle has moved more than skin/2 si
 (then no pair can have come closer than r_s unseen; the paper: the search "does not need to be
 repeated at each computational cycle"). Periodic images are ghost rows (Particles docstring)
 made at each build for the particles within r_c of a periodic face, so the lists span the faces.
+A wall (non-fluid) row lists its fluid neighbours only: no sum pairs two walls (forces.py).
 
 The cell grid also answers point queries (gauges) through :func:`query_points`.
 """
@@ -12,6 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit, prange
+
+from .particles import Kind
+
+FLUID = int(Kind.FLUID)
 
 
 @njit(cache=True)
@@ -53,12 +58,16 @@ SCAN_OPTS = dict(cache=True, parallel=True, fastmath={"nsz", "arcp", "contract",
 
 
 @njit(**SCAN_OPTS)
-def _count(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self):
+def _count(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self,
+           any_q, fluid_s):
     """Number of rows within sqrt(rc2) of each of the first n_query points of q.
 
     ``xs`` holds the rows' positions in cell order (xs[s] = x[order[s]]), so the candidates of
     a run of cells are read from contiguous memory. With ``exclude_self`` the query points are
     the rows themselves (q = x): row i, always within reach of itself, is not counted.
+    A point with ``any_q[i]`` false counts only the rows with ``fluid_s[s]`` true (cell order):
+    a wall row lists its fluid neighbours only (forces.py: wall rows sum over fluid only).
+    For lists (exclude_self) any_q[i] is true exactly for the fluid rows.
     """
     counts = np.zeros(n_query + 1, dtype=np.int64)
     for i in prange(n_query):
@@ -69,6 +78,7 @@ def _count(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclud
         iy = min(max(int((q1 - lo[1]) * inv_cell), 0), ncell[1] - 1)
         iz = min(max(int((q2 - lo[2]) * inv_cell), 0), ncell[2] - 1)
         k = 0
+        anyq = any_q[i]
         for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
             for cy in range(max(iy - reach, 0), min(iy + reach + 1, ncell[1])):
                 row = (cz * ncell[1] + cy) * ncell[0]
@@ -76,14 +86,15 @@ def _count(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclud
                     d0 = q0 - xs[s, 0]
                     d1 = q1 - xs[s, 1]
                     d2 = q2 - xs[s, 2]
-                    k += d0 * d0 + d1 * d1 + d2 * d2 < rc2
-        counts[i + 1] = k - 1 if exclude_self else k
+                    k += (d0 * d0 + d1 * d1 + d2 * d2 < rc2) & (anyq | fluid_s[s])
+        # the row itself is within reach and counted if it is fluid (then any_q[i] is true)
+        counts[i + 1] = k - anyq if exclude_self else k
     return counts
 
 
 @njit(**SCAN_OPTS)
 def _fill(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self,
-          nbr_start, nbr):
+          any_q, fluid_s, nbr_start, nbr):
     """The rows counted by _count, in cell order, into nbr[nbr_start[i]:nbr_start[i+1]]."""
     for i in prange(n_query):
         q0 = q[i, 0]
@@ -94,6 +105,7 @@ def _fill(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude
         iz = min(max(int((q2 - lo[2]) * inv_cell), 0), ncell[2] - 1)
         k = nbr_start[i]
         self_j = i if exclude_self else -1
+        anyq = any_q[i]
         for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
             for cy in range(max(iy - reach, 0), min(iy + reach + 1, ncell[1])):
                 row = (cz * ncell[1] + cy) * ncell[0]
@@ -101,7 +113,7 @@ def _fill(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude
                     d0 = q0 - xs[s, 0]
                     d1 = q1 - xs[s, 1]
                     d2 = q2 - xs[s, 2]
-                    if d0 * d0 + d1 * d1 + d2 * d2 < rc2:
+                    if d0 * d0 + d1 * d1 + d2 * d2 < rc2 and (anyq or fluid_s[s]):
                         j = order[s]
                         if j != self_j:
                             nbr[k] = j
@@ -232,10 +244,14 @@ class NeighbourSearch:
         rc2 = self.rc * self.rc
         xs = np.empty((nt, 3))
         _gather_rows(P.x, order, xs)
-        counts = _count(P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach, True)
+        fluid = P.kind[:nt] == FLUID
+        fluid_s = fluid[order]
+        counts = _count(P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach, True,
+                        fluid, fluid_s)
         np.cumsum(counts, out=counts)
         nbr = np.empty(counts[-1], dtype=np.int32)
-        _fill(P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach, True, counts, nbr)
+        _fill(P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach, True, fluid, fluid_s,
+              counts, nbr)
         self.nbr_start, self.nbr = counts, nbr
         self.grid = (lo, inv_cell, ncell, cell, start, order)
         self.x_build = P.x[:n].copy()
@@ -303,10 +319,14 @@ class NeighbourSearch:
         r2 = radius * radius
         if xs is None:
             xs = self.gather(x)
-        counts = _count(q, xs, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False)
+        # a point finds rows of every kind (the count loop reads both masks, branch-free)
+        every = np.ones(max(q.shape[0], order.shape[0]), dtype=np.bool_)
+        counts = _count(q, xs, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False,
+                        every, every)
         np.cumsum(counts, out=counts)
         rows = np.empty(counts[-1], dtype=np.int64)
-        _fill(q, xs, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False, counts, rows)
+        _fill(q, xs, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False, every,
+              every, counts, rows)
         return counts, rows
 
 

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from fluid.neighbours import NeighbourSearch, brute_force_pairs
-from fluid.particles import Particles
+from fluid.particles import Kind, Particles
 
 
 def cloud(n, dim, L, seed=0):
@@ -34,6 +34,24 @@ def test_same_pairs_as_brute_force(dim):
     pairs = set(got)
     assert all((j, i) in pairs for i, j in pairs)  # symmetric
     assert all(i != j for i, j in pairs)           # no self pair
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_wall_rows_list_fluid_only(dim):
+    """A fluid row lists every row within reach; a wall (or gauge) row its fluid rows only
+    (forces.py sums nothing over two walls), and the query points still find every kind."""
+    P = cloud(600 if dim == 2 else 1500, dim, 1.0, seed=3)
+    P.kind[: P.n] = np.random.default_rng(4).choice([Kind.FLUID, Kind.BOUNDARY, Kind.GAUGE], P.n,
+                                                     p=[0.5, 0.4, 0.1])
+    S = NeighbourSearch(0.1, 0.02)
+    S.build(P)
+    got = sorted((i, S.nbr[k]) for i in range(P.n_local) for k in range(S.nbr_start[i], S.nbr_start[i + 1]))
+    fluid = P.kind[: P.n] == Kind.FLUID
+    want = [(i, j) for i, j in brute_force_pairs(P.x[:P.n], P.n_local, S.rc) if fluid[i] or fluid[j]]
+    assert got == want
+    assert any(not fluid[i] for i, _ in got) and any(not fluid[j] for _, j in got)
+    start, rows = S.query_points(P.x[:20], S.rc, P.x)
+    assert sum(np.count_nonzero(~fluid[rows[start[k]:start[k + 1]]]) for k in range(20)) > 0
 
 
 def test_rebuild_equals_fresh_build():
