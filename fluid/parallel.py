@@ -129,10 +129,12 @@ def take_share(P: Particles, rank: int, size: int) -> Particles:
 
 
 #: load of a wall row relative to a fluid row in the balance: a wall row has no momentum
-#: stage, and its list is short (half-space). 3D dam break, 311,664 particles, 2 ranks, quiet
-#: machine: weight 1 / 0.7 / 0.5 / 0.4: 330 / 306 / 298 / 290 ms per step (efficiency 81.9 /
-#: 87.4 / 90.7 / 93.2 %); 2D, 408,572 particles: 1: 94.3 %, 0.4: 92.6 %
-BOUNDARY_WEIGHT = 0.4
+#: stage and lists its fluid neighbours only (3D dam break: 6 list entries against 117 of a
+#: fluid row; 80 % of the wall rows list none). 3D dam break, 311,664 particles, 2 ranks: the
+#: busier rank's compute time over the other's, weight 0.4 / 0.2 / 0.1: 1.24-1.25 / 1.14-1.15 /
+#: 1.04 (0.03-0.1 give the same cut); docs/parallel.md. (0.4 was right while wall rows listed
+#: their wall neighbours too.)
+BOUNDARY_WEIGHT = 0.1
 
 
 class ParallelSearch(NeighbourSearch):

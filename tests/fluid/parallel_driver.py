@@ -35,6 +35,8 @@ def dam_break_solver(opts):
         finally:
             fm._distribute = orig
     kw = {"overlap": opts.get("overlap", "1") == "1"}
+    if "weight" in opts:
+        kw["boundary_weight"] = float(opts["weight"])
     if "cuts" in opts:
         d = Decomposition(comm.size, serial.cfg.dim, "slabs", serial.cfg.periodic,
                           float(opts.get("threshold", 0.1)))

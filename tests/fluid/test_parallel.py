@@ -58,9 +58,12 @@ def dam_ref(tmp_path_factory):
 
 
 def test_dam_break_same_trajectories_on_1_2_3_ranks(dam_ref, tmp_path):
-    # slabs cut through the water column, so particles migrate while it collapses
-    r2 = driver(2, "dambreak", tmp_path / "r2.npz", steps=200, cuts=0.6 * A)
-    r3 = driver(3, "dambreak", tmp_path / "r3.npz", steps=200, method="rcb")
+    # a slab cut through the water column, kept there (no rebalance: the balance would move
+    # it), so particles migrate while the column collapses
+    r2 = driver(2, "dambreak", tmp_path / "r2.npz", steps=200, cuts=0.6 * A, threshold=1e9)
+    # wall weight 0.4: three boxes wide enough for interior rows (the default, 0.1, leaves the
+    # middle rank a box within r_c of its faces everywhere: no overlap to test there)
+    r3 = driver(3, "dambreak", tmp_path / "r3.npz", steps=200, method="rcb", weight=0.4)
     for r in (r2, r3):
         assert np.array_equal(r["p_gid"], dam_ref["p_gid"])
         assert float(r["t"]) == float(dam_ref["t"]) and int(r["steps"]) == 200
