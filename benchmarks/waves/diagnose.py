@@ -5,6 +5,7 @@
     ... surface ... linear=1       # the floor at the linear frequency (amplitude_dispersion=false)
     ... free dx=0.5 depth=24 periods=3   # free wave: floor fixed, deep tank (decay, period)
     python benchmarks/waves/diagnose.py layer                        # potential-flow amplifier
+    python benchmarks/waves/diagnose.py beat RUN_DIR   # height trend with the free-wave beat removed
     ... profile dx=0.5 developed=true periods=4 [alpha=...]   # the drift of every label row
     ... profile ... hold=1         # the water's mean u held at the theory's (no floor-fed current)
 
@@ -16,6 +17,12 @@ surface excess that viscous streaming would give (Longuet-Higgins 1953, Phil. Tr
 the Lagrangian mean shear at a free surface is twice the Stokes drift's, the excess vorticity
 2 k U_s(0) diffusing down over sqrt(nu t): excess at the surface 4 k U_s(0) sqrt(nu t / pi)),
 with nu = alpha h c0 / 8 (2D Monaghan viscosity).
+
+``beat`` reads a finished stokes run (summary.json, config.json, gauges.csv) and fits the
+zero-up-crossing wave heights of the metric window (all gauges) with a line (what
+``height_decay_rel`` is) and with a line plus a beat at the free wave of the layer, period
+2 pi/(sigma - sigma_d) (fluid/wavemaker.py), and at the beat period that fits best (scanned
+over 2-5 T): the decay over 10 periods once the beat is removed, and the beat's amplitude.
 
 ``surface`` prints per period, at each level gauge: the gauge's height (max - min), the
 theory's, the height of the top particle row interpolated at the gauge, the theory's for that
@@ -236,11 +243,60 @@ def layer():
         print(f"d = {d:5.1f} m (kd = {k * d:.3f}): " + ", ".join(row))
 
 
+def beat(run_dir):
+    import csv
+    import json
+    run = Path(run_dir)
+    conf = json.loads((run / "config.json").read_text())
+    scene = get(conf["scene"])
+    cfg = scene.resolve(conf["parameters"])
+    wave = scene.wave(cfg)
+    t0, t1 = scene.window(cfg, wave)
+    T, H, d, k = wave.T, cfg["H"], cfg["depth"], wave.k
+    with open(run / "gauges.csv") as f:
+        rows = list(csv.DictReader(f))
+    t = np.array([float(r["t"]) for r in rows])
+    inw = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    hh, tt = [], []
+    for i in range(3):
+        eta = np.array([float(r[f"eta_g{i}"]) for r in rows])
+        w = zero_upcrossing_waves(t[inw], eta[inw])
+        hh.append(w["H"])
+        tt.append(w["t"])
+    hh, tt = np.concatenate(hh), np.concatenate(tt)
+    metric = json.loads((run / "summary.json").read_text())["metrics"]["height_decay_rel"]
+
+    def fit(period):
+        cols = [np.ones_like(tt), tt]
+        if period:
+            om = 2 * math.pi / period
+            cols += [np.cos(om * tt), np.sin(om * tt)]
+        A = np.vstack(cols).T
+        c = np.linalg.lstsq(A, hh, rcond=None)[0]
+        amp = math.hypot(c[2], c[3]) / H if period else 0.0
+        return -c[1] * 10 * T / H, amp, float(np.std(hh - A @ c)) / H
+
+    sigma_d = math.sqrt(wave.g * k * math.tanh(k * d))
+    p_th = 2 * math.pi / (wave.sigma - sigma_d)
+    scan = [(fit(pb * T), pb) for pb in np.linspace(2.0, 5.0, 61)]
+    (dec_b, amp_b, res_b), pb = min(scan, key=lambda x: x[0][2])
+    dec0, _, res0 = fit(0.0)
+    dec_t, amp_t, res_t = fit(p_th)
+    print(f"{run}: window {t0:.1f}-{t1:.1f} s, {len(hh)} waves; height_decay_rel {metric:.4f}")
+    print(f"  line only: decay {dec0:.4f} (rms residual {res0:.4f} H)")
+    print(f"  + beat at the layer's free wave ({p_th / T:.2f} T): decay {dec_t:.4f}, beat "
+          f"amplitude {amp_t:.4f} H (residual {res_t:.4f} H)")
+    print(f"  + beat at the best-fitting period ({pb:.2f} T): decay {dec_b:.4f}, amplitude "
+          f"{amp_b:.4f} H (residual {res_b:.4f} H)")
+
+
 if __name__ == "__main__":
     cmd = sys.argv[1]
-    args = dict(a.split("=", 1) for a in sys.argv[2:])
+    args = dict(a.split("=", 1) for a in sys.argv[2:] if "=" in a)
     if cmd == "layer":
         layer()
+    elif cmd == "beat":
+        beat(sys.argv[2])
     else:
         per = float(args.pop("periods", 3))
         if cmd == "profile":
