@@ -31,7 +31,10 @@ w_tracer_rms_rel 0.61 -> 0.35, 0.56 -> 0.34; height_decay_rel -0.093 -> -0.034, 
 (stokes-294 at dx 0.5 m, the same run as stokes-73.5 at 0.125 m by Froude scaling), ramp /
 developed: height_error_rel 0.039 / 0.040, height_decay_rel 0.034 / -0.018, w_tracer_rms_rel
 0.25 / 0.34 (the top particle row drifts 1.4-1.6 x the Stokes drift; d/4 and d/2: 0.07-0.13),
-benchmarks/waves/README.md sections 7 and 8.
+benchmarks/waves/README.md sections 7 and 8. The ramped height_decay_rel is the beat of the
+free wave the ramp leaves (5.5-6.5 % of H, period about 3.1-3.6 T) over the 7-period window;
+with the beat fitted out the ramped waves grow 1-4 % per 10 periods like the developed ones
+(section 9, ``diagnose.py beat``).
 
 Starts: ``developed = false`` ramps the floor over ``ramp_periods`` (default 2, as the paper).
 By default (``twin_ramp = true``) the ramp is two half-amplitude half-cosine ramps
