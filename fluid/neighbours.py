@@ -319,8 +319,12 @@ class NeighbourSearch:
         r2 = radius * radius
         if xs is None:
             xs = self.gather(x)
-        # a point finds rows of every kind (the count loop reads both masks, branch-free)
-        every = np.ones(max(q.shape[0], order.shape[0]), dtype=np.bool_)
+        # a point finds rows of every kind (the count loop reads both masks, branch-free);
+        # one all-true mask kept between queries
+        m = max(q.shape[0], order.shape[0])
+        if getattr(self, "_every", None) is None or self._every.shape[0] < m:
+            self._every = np.ones(m, dtype=np.bool_)
+        every = self._every
         counts = _count(q, xs, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False,
                         every, every)
         np.cumsum(counts, out=counts)

@@ -42,7 +42,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from cases.scenes import get  # noqa: E402
-from cases.scenes.stokes import unwrap_periodic, zero_upcrossing_waves  # noqa: E402
+from cases.scenes.stokes import gauge_eta, unwrap_periodic, zero_upcrossing_waves  # noqa: E402
 from fluid.particles import Kind  # noqa: E402
 
 
@@ -259,7 +259,7 @@ def beat(run_dir):
     inw = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
     hh, tt = [], []
     for i in range(3):
-        eta = np.array([float(r[f"eta_g{i}"]) for r in rows])
+        eta = gauge_eta({f"eta_g{i}": [float(r[f"eta_g{i}"]) for r in rows]}, i, d)
         w = zero_upcrossing_waves(t[inw], eta[inw])
         hh.append(w["H"])
         tt.append(w["t"])
