@@ -32,6 +32,9 @@ def main(argv=None) -> int:
     r.add_argument("--t-end", default=None, help="end time [s] (same as --set t_end=...)")
     r.add_argument("--restart", default=None, help="continue from a restart.npz")
     r.add_argument("--quiet", action="store_true", help="no progress line")
+    r.add_argument("--canonical", action="store_true",
+                   help="under mpiexec: sums in global-id order, the same bits on any rank count "
+                        "(about 1.5 x slower; default: symmetric pair loops, round-off agreement)")
     rep = sub.add_parser("report", help="error against run time over several resolutions")
     rep.add_argument("scene")
     rep.add_argument("--dx", default=None, help="comma-separated spacings")
@@ -61,6 +64,9 @@ def main(argv=None) -> int:
             if args.t_end is not None:
                 values["t_end"] = args.t_end
             out = Path(args.out or f"runs/{scene.name}")
+            if args.canonical:
+                import os
+                os.environ["FLUID_CANONICAL"] = "1"  # read by every ParallelSolver (fluid/parallel.py)
             try:
                 summary = run(scene, values, out, restart=args.restart, quiet=args.quiet)
             except RunFailed as exc:

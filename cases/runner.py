@@ -192,6 +192,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         "particles": int(getattr(model, "n_particles", 0)),
         "elements": int(getattr(model, "n_elements", 0)),
         "ranks": int(getattr(model, "ranks", 1)),
+        "canonical": _canonical(model),
         "steps": int(model.steps),
         "t": float(model.t),
         "wall_s": wall,
@@ -203,6 +204,14 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     if status != "completed":
         raise RunFailed(message)
     return summary
+
+
+def _canonical(model) -> bool:
+    """Whether the distributed fluid summed in global-id order (fluid/parallel.py)."""
+    fluid = getattr(model, "solver", None)
+    if fluid is None:  # a coupled model (cases/scenes/floating_box.py CoupledModel)
+        fluid = getattr(getattr(model, "c", None), "fluid_solver", None)
+    return bool(getattr(fluid, "canonical", False))
 
 
 def _from_root(value):

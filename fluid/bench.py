@@ -1,12 +1,15 @@
 """Benchmark (not a test): whole fluid steps of the 2D and 3D dam break at >= 100k particles.
 
-    python -m fluid.bench [--threads N] [--steps S] [--n2d N] [--n3d N]
+    python -m fluid.bench [--threads N] [--steps S] [--n2d N] [--n3d N] [--full-lists]
 
 Prints particles, neighbours per particle (within the kernel support), particle-steps/s and
 pair interactions/s per core (neighbour rebuilds amortised over the timed steps; also per CPU
 second of the process, which stays meaningful when other jobs share the cores), then one
 JSON line per case with the keys dim, particles, neighbours, threads, particle_steps_per_s,
-pair_interactions_per_s (per core), so the figures can be tracked over time.
+pair_interactions_per_s (per core), so the figures can be tracked over time. A pair
+interaction is one row's term from one neighbour: the symmetric loops (the default,
+symmetric.py) compute both terms of a pair at once and count two. ``--full-lists``: the
+row-by-row loops of forces.py (a distributed run's ``canonical`` sums) instead.
 """
 from __future__ import annotations
 
@@ -59,10 +62,14 @@ def interacting_pairs(S) -> int:
     return int(np.count_nonzero(np.einsum("ij,ij->i", d, d) < (2 * S.h) ** 2))
 
 
-def bench(dim: int, n_target: int, steps: int, threads: int) -> dict:
+def bench(dim: int, n_target: int, steps: int, threads: int, full_lists: bool = False) -> dict:
     from .solver import FluidSolver
+
+    class Solver(FluidSolver):
+        symmetric = not full_lists
+
     cfg, P = dam_break(dim, n_target)
-    S = FluidSolver(cfg, P)
+    S = Solver(cfg, P)
     for _ in range(5):  # compile and warm up
         S.step()
     builds0 = S.search.builds
@@ -87,12 +94,14 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--n2d", type=int, default=100_000, help="fluid particles of the 2D case")
     ap.add_argument("--n3d", type=int, default=100_000, help="fluid particles of the 3D case")
+    ap.add_argument("--full-lists", action="store_true",
+                    help="the row-by-row loops of forces.py instead of the symmetric ones")
     args = ap.parse_args(argv)
     import numba
     numba.set_num_threads(args.threads)
     rows = []
     for dim, n in ((2, args.n2d), (3, args.n3d)):
-        r = bench(dim, n, args.steps, args.threads)
+        r = bench(dim, n, args.steps, args.threads, args.full_lists)
         rows.append(r)
         print(f"{dim}D dam break: {r['particles']} particles, {r['neighbours']:.1f} neighbours, "
               f"{r['threads']} thread(s): {r['particle_steps_per_s'] / 1e6:.3f} M particle-steps/s/core, "

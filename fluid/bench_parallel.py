@@ -1,13 +1,16 @@
 """Strong-scaling benchmark of the distributed fluid (not a test).
 
     python -m fluid.bench_parallel [--n2d 400000] [--n3d 200000] [--steps 20] [--ranks 1,2]
+                                   [--canonical]
 
 For each case it starts ``mpiexec -n R`` of itself (worker mode) with NUMBA_NUM_THREADS=1
 (one core per rank), builds the dam break (2D, or 3D) with the spacing that gives about the
 requested particle count, takes a few warm-up steps (compilation, first list build), then
 times ``--steps`` steps. Reported per rank count: seconds per step, parallel efficiency
 E = t_1 / (R t_R), halo copies per rank, and the seconds in communication (halo exchange +
-reductions, including the waiting that load imbalance causes).
+reductions, including the waiting that load imbalance causes). The solver's default, the
+half-list pair loops of fluid/symmetric.py; ``--canonical``: full lists summed in global-id
+order (the same bits on any rank count).
 """
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ import time
 from pathlib import Path
 
 
-def worker(case: str, n_target: int, steps: int, warm: int) -> None:
+def worker(case: str, n_target: int, steps: int, warm: int, canonical: bool = False) -> None:
     import numpy as np
     from mpi4py import MPI
 
@@ -33,7 +36,7 @@ def worker(case: str, n_target: int, steps: int, warm: int) -> None:
         # the dam break of fluid/bench.py (about n_target fluid particles), built on every
         # rank, then each rank keeps its share
         cfg, P = dam_break(2 if case == "2d" else 3, n_target)
-        S = ParallelSolver.from_serial(FluidSolver(cfg, P), comm)
+        S = ParallelSolver.from_serial(FluidSolver(cfg, P), comm, canonical=canonical)
         for _ in range(warm):
             S.step()
         H = S.search.halo
@@ -64,10 +67,12 @@ def main(argv=None) -> int:
     ap.add_argument("--warm", type=int, default=3)
     ap.add_argument("--ranks", default="1,2")
     ap.add_argument("--worker", nargs=2, metavar=("CASE", "N"))
+    ap.add_argument("--canonical", action="store_true",
+                    help="full lists summed in global-id order (fluid/parallel.py)")
     ap.add_argument("--json", default=None, help="write the results here")
     args = ap.parse_args(argv)
     if args.worker:
-        worker(args.worker[0], int(args.worker[1]), args.steps, args.warm)
+        worker(args.worker[0], int(args.worker[1]), args.steps, args.warm, args.canonical)
         return 0
     root = Path(__file__).resolve().parents[1]
     mpiexec = str(Path(sys.executable).with_name("mpiexec"))
@@ -79,7 +84,7 @@ def main(argv=None) -> int:
         base = None
         for R in [int(r) for r in args.ranks.split(",")]:
             cmd = [mpiexec, "-n", str(R), sys.executable, "-m", "fluid.bench_parallel", "--worker", case,
-                   str(n), "--steps", str(args.steps), "--warm", str(args.warm)]
+                   str(n), "--steps", str(args.steps), "--warm", str(args.warm)] + (["--canonical"] if args.canonical else [])
             p = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True)
             line = [ln for ln in p.stdout.splitlines() if ln.startswith("RESULT ")]
             if p.returncode or not line:
@@ -92,6 +97,7 @@ def main(argv=None) -> int:
             rs = res["ranks_stats"]
             halo = sum(s["n_halo"] for s in rs) / len(rs)
             comm_s = max(s["t_comm_s"] for s in rs) / res["steps"]
+            res["canonical"] = args.canonical
             print(f"{case}: {res['n']:8d} particles  {R} rank(s)  {res['s_per_step'] * 1e3:8.1f} ms/step  "
                   f"efficiency {res['efficiency'] * 100:5.1f} %  halo/rank {halo:8.0f} "
                   f"({halo / max(res['n'] / R, 1) * 100:4.1f} % of the local rows)  "

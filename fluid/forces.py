@@ -1,7 +1,10 @@
 """Particle interactions: continuity, momentum with artificial viscosity, XSPH, density diffusion.
 
-Two loops over the Verlet lists (neighbours.py), one per stage of the leap-frog step
-(integrator.py), compute for every local row i (a third loop adds XSPH when a scene asks)
+Two loops over the full Verlet lists (neighbours.py), one per stage of the leap-frog step
+(integrator.py), compute for every local row i, each row summing its own list in list order
+(a third loop adds XSPH when a scene asks). These are the loops of a distributed run with
+``canonical`` sums (parallel.py); the solver's default is their symmetric twin over half
+lists, each pair once (symmetric.py, same equations, sharing the pair helpers below):
 
 * continuity, paper eq. (1):   D rho_i/Dt = sum_j m_j v_ij . grad_i W_ij
 * momentum, paper eq. (2) with sigma = -p I plus gravity g:
@@ -39,6 +42,26 @@ FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 #: the pair loops scalar; with the NumPy model a division by zero gives inf/NaN instead (the
 #: stability guard reports it) and LLVM may vectorise
 KERNEL_OPTS = dict(cache=True, parallel=True, fastmath=FAST, error_model="numpy")
+
+
+@njit(cache=True, inline="always")
+def kernel_gradient(r2, inv_h, s, cubic, eta2):
+    """F_ij with grad_i W_ij = F_ij x_ij for a pair at r^2 = |x_ij|^2 < (2h)^2, and r, and
+    D = 1/(r (r^2 + eta^2)): one division serves 1/r and the delta-SPH 1/(r^2 + eta^2)."""
+    r = math.sqrt(r2) + 1e-300
+    D = 1.0 / (r * (r2 + eta2))
+    F = dw_dq_select(r * inv_h, s, cubic) * inv_h * (r2 + eta2) * D
+    return F, r, D
+
+
+@njit(cache=True, inline="always")
+def viscosity(vdotx, r2v, rs, cs, h, alpha, beta):
+    """Pi_ij of eq. 3 for an approaching pair (v_ij.x_ij < 0) and |phi_ij|, from r2v =
+    |x_ij|^2 + varphi^2, rs = rho_i + rho_j, cs = c_i + c_j. One division:
+    phi = h v.x / r2v, 1/rho_ij = 2/rs."""
+    D = 1.0 / (r2v * rs)
+    phi = h * vdotx * rs * D
+    return (-alpha * 0.5 * cs * phi + beta * phi * phi) * 2.0 * r2v * D, -phi
 
 
 @njit(**KERNEL_OPTS)
@@ -96,11 +119,7 @@ def continuity(x, v, rho, m, V, kind, i0, i1, nbr_start, nbr, kernel_id, h, s,
             r2 = d0 * d0 + d1 * d1 + d2 * d2
             if r2 >= rs2:
                 continue
-            r = math.sqrt(r2) + 1e-300
-            q = r * inv_h
-            # one division serves 1/r and 1/(r^2 + eta^2) (delta-SPH)
-            D = 1.0 / (r * (r2 + eta2))
-            F = dw_dq_select(q, s, cubic) * inv_h * (r2 + eta2) * D  # grad_i W_ij = F x_ij
+            F, r, D = kernel_gradient(r2, inv_h, s, cubic, eta2)
             u0 = vi0 - v[j, 0]
             u1 = vi1 - v[j, 1]
             u2 = vi2 - v[j, 2]
@@ -189,13 +208,10 @@ def momentum(x, v, rho, pr, c, m, kind, i0, i1, nbr_start, pair_j, n_int, pair_F
             if use_av:
                 vdotx = pair_F[k, 1]
                 if vdotx < 0.0:
-                    # one division: phi = h v.x / (r^2 + varphi^2), 1/rho_ij = 2/(rho_i + rho_j)
-                    r2v = d0 * d0 + d1 * d1 + d2 * d2 + varphi2
-                    rs = rhoi + rho[j]
-                    D = 1.0 / (r2v * rs)
-                    phi = h * vdotx * rs * D
-                    coef += (-alpha * 0.5 * (ci + c[j]) * phi + beta * phi * phi) * 2.0 * r2v * D
-                    phimax = phimax if phimax > -phi else -phi
+                    pi_ij, phi = viscosity(vdotx, d0 * d0 + d1 * d1 + d2 * d2 + varphi2,
+                                           rhoi + rho[j], ci + c[j], h, alpha, beta)
+                    coef += pi_ij
+                    phimax = phimax if phimax > phi else phi
             coef *= m[j] * F
             ax -= coef * d0
             ay -= coef * d1

@@ -6,6 +6,8 @@ radius r_c = r_s + skin and kept while no particle has moved more than skin/2 si
 repeated at each computational cycle"). Periodic images are ghost rows (Particles docstring)
 made at each build for the particles within r_c of a periodic face, so the lists span the faces.
 A wall (non-fluid) row lists its fluid neighbours only: no sum pairs two walls (forces.py).
+Half lists (:func:`half_lists`, on request) keep one entry of each pair of local rows for the
+symmetric pair loops (symmetric.py).
 
 The cell grid also answers point queries (gauges) through :func:`query_points`.
 """
@@ -177,6 +179,34 @@ def refresh_ghosts_1d(a, n_local, ghost_src):
         a[n_local + g] = a[ghost_src[g]]
 
 
+@njit(cache=True, parallel=True)
+def half_lists(nbr_start, nbr, kind, n):
+    """Half lists for the symmetric pair loops (symmetric.py): of the two entries of a pair of
+    local rows, i < n and j < n, keep the one in the fluid row's list when one is a wall, else
+    the one in the list of the lower row; keep every entry of a ghost row (j >= n), whose twin
+    is in another local row's list. Returns (start, rows), the kept entries in list order."""
+    start = np.zeros(n + 1, dtype=np.int64)
+    for i in prange(n):
+        fi = kind[i] == FLUID
+        k = 0
+        for e in range(nbr_start[i], nbr_start[i + 1]):
+            j = nbr[e]
+            k += (j >= n) | (fi & ((kind[j] != FLUID) | (j > i)))
+        start[i + 1] = k
+    for i in range(n):
+        start[i + 1] += start[i]
+    rows = np.empty(start[n], dtype=nbr.dtype)
+    for i in prange(n):
+        fi = kind[i] == FLUID
+        k = start[i]
+        for e in range(nbr_start[i], nbr_start[i + 1]):
+            j = nbr[e]
+            if j >= n or (fi and (kind[j] != FLUID or j > i)):
+                rows[k] = j
+                k += 1
+    return start, rows
+
+
 class NeighbourSearch:
     """Cell-sorted Verlet lists over a Particles object, with periodic images.
 
@@ -201,6 +231,10 @@ class NeighbourSearch:
         self.builds = 0
         self.nbr_start = np.zeros(1, dtype=np.int64)
         self.nbr = np.zeros(0, dtype=np.int64)
+        #: also build half lists (half_start, half_nbr) for the symmetric pair loops
+        self.half = False
+        self.half_start = np.zeros(1, dtype=np.int64)
+        self.half_nbr = np.zeros(0, dtype=np.int32)
         self.x_build = np.zeros((0, 3))
 
     # -- grid -----------------------------------------------------------------------------
@@ -253,6 +287,8 @@ class NeighbourSearch:
         _fill(P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach, True, fluid, fluid_s,
               counts, nbr)
         self.nbr_start, self.nbr = counts, nbr
+        if self.half:
+            self.half_start, self.half_nbr = half_lists(counts, nbr, P.kind, n)
         self.grid = (lo, inv_cell, ncell, cell, start, order)
         self.x_build = P.x[:n].copy()
         self.builds += 1

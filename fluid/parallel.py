@@ -11,10 +11,13 @@
 3. refreshes every ghost row in each stage of the step (non-blocking point-to-point), and
    computes the interior rows (whose lists hold local rows only: ``n_interior``, first in
    row order) while the messages travel, the rows next to the halo after the wait;
-4. sorts each Verlet list by the global id of the neighbours. The sums of forces.py then add
-   the same terms in the same order whatever the rank count or row order, so 1, 2 or N ranks
-   give the same trajectories bit for bit (a serial FluidSolver, whose lists are in cell order,
-   agrees to round-off);
+4. runs the symmetric half-list pair loops of symmetric.py, as a serial FluidSolver does: each
+   pair of local rows once, a pair with a ghost row from the local side; results agree with
+   any other rank count to round-off. With ``canonical`` (``python -m cases run --canonical``,
+   or FLUID_CANONICAL=1 in the environment) it sorts each full Verlet list by the global id of
+   the neighbours instead and runs the row-by-row loops of forces.py: every sum then adds the
+   same terms in the same order whatever the rank count or row order, so 1, 2 or N ranks give
+   the same trajectories bit for bit (about 1.5 x the time per step);
 5. handles a rank that owns no row (empty lists; it still joins every collective).
 
 Everything global is reduced: the time step (min), the list rebuild decision (or, with the
@@ -49,6 +52,13 @@ from .particles import Kind, Particles
 from .solver import FluidSolver, StabilityError
 
 FLUID = int(Kind.FLUID)
+
+
+def canonical_default() -> bool:
+    """True when FLUID_CANONICAL=1 asks every distributed solver for rank-count independent
+    bits (``python -m cases run --canonical`` sets it)."""
+    import os
+    return os.environ.get("FLUID_CANONICAL", "0").strip() == "1"
 
 
 def default_comm():
@@ -220,6 +230,8 @@ class ParallelSearch(NeighbourSearch):
         self._make_ghosts(P)
         self.nbr_start = np.zeros(1, dtype=np.int64)
         self.nbr = np.zeros(0, dtype=np.int32)
+        self.half_start = np.zeros(1, dtype=np.int64)
+        self.half_nbr = np.zeros(0, dtype=np.int32)
         cell = max(self.rc, 1e-12)
         self.grid = (np.zeros(3), 1.0 / cell, np.ones(3, dtype=np.int64), cell,
                      np.zeros(2, dtype=np.int64), np.zeros(0, dtype=np.int64))
@@ -274,7 +286,9 @@ class ParallelSolver(FluidSolver):
     decomposition : a ready Decomposition (e.g. given cuts) instead of cuts from the particles
     replicated : P holds every particle on every rank (a scene built on each rank); each rank
         keeps a share and the first list build migrates rows to their owners
-    canonical : sort the Verlet lists by global id (results independent of the rank count)
+    canonical : sort full Verlet lists by global id and sum row by row (forces.py): results
+        independent of the rank count bit for bit; default False (symmetric.py's half lists,
+        about 1.5 x faster), or True when the environment sets FLUID_CANONICAL=1
     boundary_weight : load of a wall row relative to a fluid row in the balance
     overlap : compute the interior rows (ParallelSearch.n_interior: lists of local rows only)
         while the halo messages travel, the other rows after the wait (needs the row-range
@@ -285,7 +299,7 @@ class ParallelSolver(FluidSolver):
 
     def __init__(self, cfg, P, walls=None, gauges=None, comm=None, method: str = "rcb",
                  threshold: float = 0.1, decomposition: Decomposition | None = None,
-                 replicated: bool = False, canonical: bool = True, overlap: bool = True,
+                 replicated: bool = False, canonical: bool | None = None, overlap: bool = True,
                  boundary_weight: float = BOUNDARY_WEIGHT):
         from mpi4py import MPI
         self.boundary_weight = float(boundary_weight)
@@ -293,7 +307,8 @@ class ParallelSolver(FluidSolver):
         self._MPI = MPI
         self.ranks = self.comm.size
         self.rank = self.comm.rank
-        self.canonical = canonical
+        self.canonical = canonical_default() if canonical is None else bool(canonical)
+        self.symmetric = not self.canonical  # half lists sum in visiting order (symmetric.py)
         self.overlap = bool(overlap)
         self.decomp = decomposition or Decomposition(self.ranks, cfg.dim, method, cfg.periodic, threshold)
         if self.decomp.nranks != self.ranks:
@@ -317,6 +332,7 @@ class ParallelSolver(FluidSolver):
                            self.decomp, self.cfg.dim, self.canonical, self.boundary_weight)
         s.decomposed = self._decomp_given
         s.split_interior = self.overlap
+        s.half = self.symmetric
         return s
 
     # -- stages with the halo exchange overlapped (FluidSolver's row-range pieces) ------------
@@ -328,11 +344,13 @@ class ParallelSolver(FluidSolver):
         P, S = self.P, self.search
         n, k = P.n_local, S.n_interior
         handle = S.refresh_start(P, positions=True, arrays=("v", "rho"))
+        self._start_rates()
         self._volumes(0, n)
         self._rates(0, k)
         S.refresh_finish(handle)
         self._volumes(n, P.n)
         self._rates(k, n)
+        self._finish_rates()
         self._xsph()
 
     def _momentum(self) -> None:
@@ -343,11 +361,13 @@ class ParallelSolver(FluidSolver):
         P, S = self.P, self.search
         n, k = P.n_local, S.n_interior
         handle = S.refresh_start(P, positions=False, arrays=("rho",))
+        self._start_accelerations()
         self._pressures(0, n)
         self._accelerations(0, k)
         S.refresh_finish(handle)
         self._pressures(n, P.n)
         self._accelerations(k, n)
+        self._finish_accelerations()
 
     # -- reductions -----------------------------------------------------------------------
     def _reduce(self, value, op):

@@ -1,7 +1,8 @@
 """The weakly compressible SPH solver: composes the kernels of this package into time steps.
 
 Physics in the step (see integrator.py for the stages): neighbour lists (neighbours.py),
-EOS (eos.py), interactions (forces.py: eqs. 1-4 and delta-SPH), walls (boundaries.py),
+EOS (eos.py), interactions (symmetric.py over half lists, or forces.py row by row: eqs. 1-4
+and delta-SPH), walls (boundaries.py),
 optional Shepard re-initialisation, the time-step controller and the stability guard.
 """
 from __future__ import annotations
@@ -11,7 +12,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from . import eos, forces, integrator
+import numba
+
+from . import eos, forces, integrator, symmetric
 from .boundaries import Walls
 from .kernels import KERNELS, SUPPORT, sigma
 from .neighbours import NeighbourSearch
@@ -89,6 +92,11 @@ class FluidConfig:
 class FluidSolver:
     """State and time stepping of the fluid on this process."""
 
+    #: pair loops over half lists, each pair once (symmetric.py); False: every row sums its own
+    #: full list in list order (forces.py), what a distributed run needs for results that do
+    #: not depend on the rank count (parallel.py, ``canonical``)
+    symmetric = True
+
     def __init__(self, cfg: FluidConfig, P: Particles, walls: Walls | None = None,
                  gauges=None, allreduce_min=None):
         cfg.check()
@@ -118,6 +126,7 @@ class FluidSolver:
             self.lo = np.full(3, -np.inf)
             self.hi = np.full(3, np.inf)
         self._last_good = None
+        self._acc = None
         self._pair_F = np.zeros((0, 2))
         self._pair_j = np.zeros(0, dtype=np.int32)
         self._n_int = np.zeros(0, dtype=np.int64)
@@ -130,7 +139,9 @@ class FluidSolver:
 
     def _make_search(self) -> NeighbourSearch:
         """The neighbour search (a distributed solver returns one that also exchanges halos)."""
-        return NeighbourSearch(SUPPORT * self.h, self.cfg.skin * self.h, self.cfg.periodic)
+        s = NeighbourSearch(SUPPORT * self.h, self.cfg.skin * self.h, self.cfg.periodic)
+        s.half = self.symmetric
+        return s
 
     # -- pieces of a step -------------------------------------------------------------------
     def _alloc_scratch(self) -> None:
@@ -138,6 +149,7 @@ class FluidSolver:
         if getattr(self, "_limits", None) is None or self._limits.shape[0] < cap:
             self._limits = np.zeros((cap, 3))
             self._tmp = np.zeros(cap)  # p/rho^2 (momentum) or V = m/rho (continuity)
+            self._phimax = np.zeros(cap)  # max_j |phi_ij| of each row (symmetric loops)
 
     def _rebuild(self) -> None:
         self.search.build(self.P)
@@ -156,8 +168,10 @@ class FluidSolver:
         P, S = self.P, self.search
         if P.n_ghost or getattr(S, "collective", False):
             S.refresh(P, positions=True, arrays=("v", "rho"))
+        self._start_rates()
         self._volumes(0, P.n)
         self._rates(0, P.n_local)
+        self._finish_rates()
         self._xsph()
 
     def _momentum(self) -> None:
@@ -165,8 +179,43 @@ class FluidSolver:
         P, S = self.P, self.search
         if P.n_ghost or getattr(S, "collective", False):
             S.refresh(P, positions=False, arrays=("rho",))
+        self._start_accelerations()
         self._pressures(0, P.n)
         self._accelerations(0, P.n_local)
+        self._finish_accelerations()
+
+    def _chunks(self, out: np.ndarray) -> np.ndarray:
+        """The scatter buffer of a symmetric loop writing ``out`` (symmetric.py): ``out`` itself
+        as one chunk on one thread, else one zeroed buffer per numba thread (kept)."""
+        T = numba.get_num_threads()
+        if T == 1:
+            return out[None]
+        shape = (T,) + out.shape
+        if self._acc is None or self._acc[0].shape[1] < out.shape[0] or self._acc[0].shape[0] != T:
+            cap = self.P.capacity
+            self._acc = (np.zeros((T, cap)), np.zeros((T, cap, 3)))
+        buf = self._acc[0] if out.ndim == 1 else self._acc[1]
+        return buf[:, : shape[1]]
+
+    def _start_rates(self) -> None:
+        if self.symmetric:
+            self.P.drho[: self.P.n_local] = 0.0
+
+    def _finish_rates(self) -> None:
+        if self.symmetric:
+            symmetric.merge(self._chunks(self.P.drho), self.P.drho, self.P.n_local)
+
+    def _start_accelerations(self) -> None:
+        if self.symmetric:
+            n = self.P.n_local
+            self.P.a[:n] = 0.0
+            self._phimax[:n] = 0.0
+
+    def _finish_accelerations(self) -> None:
+        if self.symmetric:
+            P = self.P
+            symmetric.finish_momentum(P.v, P.c, P.kind, P.n_local, self.g, P.a, self._phimax,
+                                      self._chunks(P.a), self._chunks(self._phimax), self._limits)
 
     # the stages' kernels over row ranges (a distributed solver splits them around its halo
     # exchange: fluid/parallel.py)
@@ -177,6 +226,12 @@ class FluidSolver:
     def _rates(self, i0: int, i1: int) -> None:
         """D rho/Dt of local rows [i0, i1); compacts their pairs for the momentum stage."""
         cfg, P, S = self.cfg, self.P, self.search
+        if self.symmetric:
+            symmetric.continuity(P.x, P.v, P.rho, P.m, self._tmp, P.kind, i0, i1, P.n_local,
+                                 S.half_start, S.half_nbr, self.kernel_id, self.h, self.s,
+                                 cfg.delta, cfg.c0, cfg.rho0, self.g, P.drho,
+                                 self._chunks(P.drho), self._pair_F, self._pair_j, self._n_int)
+            return
         forces.continuity(P.x, P.v, P.rho, P.m, self._tmp, P.kind, i0, i1, S.nbr_start,
                           S.nbr, self.kernel_id, self.h, self.s, cfg.delta, cfg.c0,
                           cfg.rho0, self.g, P.drho, self._pair_F, self._pair_j, self._n_int)
@@ -184,7 +239,11 @@ class FluidSolver:
     def _xsph(self) -> None:
         """The XSPH correction of every local row (only when the scene asks for it)."""
         cfg, P, S = self.cfg, self.P, self.search
-        if cfg.xsph > 0:
+        if cfg.xsph > 0 and self.symmetric:
+            symmetric.xsph(P.x, P.v, P.rho, P.m, P.kind, P.n_local, S.half_start, self._pair_j,
+                           self._n_int, self.kernel_id, self.h, self.s, cfg.xsph,
+                           self._dx_xsph, self._chunks(self._dx_xsph))
+        elif cfg.xsph > 0:
             forces.xsph(P.x, P.v, P.rho, P.m, P.kind, 0, P.n_local, S.nbr_start, self._pair_j,
                         self._n_int, self.kernel_id, self.h, self.s, cfg.xsph, self._dx_xsph)
 
@@ -199,6 +258,12 @@ class FluidSolver:
     def _accelerations(self, i0: int, i1: int) -> None:
         """Dv/Dt of the fluid rows among local rows [i0, i1)."""
         cfg, P, S = self.cfg, self.P, self.search
+        if self.symmetric:
+            symmetric.momentum(P.x, P.v, P.rho, self._tmp, P.c, P.m, P.kind, i0, i1, P.n_local,
+                               S.half_start, self._pair_j, self._n_int, self._pair_F, self.h,
+                               cfg.alpha, cfg.beta, (cfg.varphi * self.h) ** 2, P.a,
+                               self._phimax, self._chunks(P.a), self._chunks(self._phimax))
+            return
         forces.momentum(P.x, P.v, P.rho, self._tmp, P.c, P.m, P.kind, i0, i1, S.nbr_start,
                         self._pair_j, self._n_int, self._pair_F, self.h, cfg.alpha, cfg.beta,
                         (cfg.varphi * self.h) ** 2, self.g, P.a, self._limits)

@@ -34,7 +34,7 @@ def dam_break_solver(opts):
             serial = scene.build(cfg).solver
         finally:
             fm._distribute = orig
-    kw = {"overlap": opts.get("overlap", "1") == "1"}
+    kw = {"overlap": opts.get("overlap", "1") == "1", "canonical": opts.get("canonical", "1") == "1"}
     if "weight" in opts:
         kw["boundary_weight"] = float(opts["weight"])
     if "cuts" in opts:

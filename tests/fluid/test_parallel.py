@@ -88,6 +88,19 @@ def test_serial_solver_agrees_to_round_off(dam_ref):
     assert np.max(np.abs(st["p_v"][o] - dam_ref["p_v"])) < 1e-10
 
 
+def test_symmetric_loops_on_2_ranks_agree_to_round_off(dam_ref, tmp_path):
+    """canonical = False: half lists (fluid/symmetric.py) with halo rows, the interior rows
+    computed while the messages travel, against the canonical 1-rank run."""
+    r2 = driver(2, "dambreak", tmp_path / "s2.npz", steps=200, cuts=0.6 * A, threshold=1e9,
+                canonical=0)
+    o = np.argsort(r2["p_gid"])
+    for f in ("p_x", "p_v"):
+        assert np.max(np.abs(r2[f][o] - dam_ref[f])) < 1e-10, f
+    assert not np.array_equal(r2["p_v"][o], dam_ref["p_v"])  # the sums did run in another order
+    assert all(s["overlap"] and 0 < s["n_interior"] < s["n_local"] and s["n_halo"] > 0
+               for s in stats(r2))
+
+
 def test_periodic_migration_conserves_count_and_mass(tmp_path):
     r1 = driver(1, "periodic", tmp_path / "p1.npz", steps=120)
     r3 = driver(3, "periodic", tmp_path / "p3.npz", steps=120, method="slabs")
@@ -166,7 +179,9 @@ def test_cli_run_on_two_ranks_matches_serial(tmp_path):
     # with XSPH: its array must follow the particle arrays when halo rows grow them
     sets = ["--set", f"dx={A / 10}", "--set", "t_end=0.03", "--set", "output_dt=0.015",
             "--set", "sample_dt=0.005", "--set", "restart_dt=0.015", "--set", "xsph=0.5", "--quiet"]
-    r = mpirun(2, "-m", "cases", "run", "dam-break", "--out", tmp_path / "par", *sets, timeout=120)
+    # --canonical: the flag reaches the distributed solver (summary.json records it)
+    r = mpirun(2, "-m", "cases", "run", "dam-break", "--out", tmp_path / "par", "--canonical", *sets,
+               timeout=120)
     assert r.stdout.count("dam-break:") == 1  # rank 0 prints
     s = subprocess.run([sys.executable, "-m", "cases", "run", "dam-break", "--out", tmp_path / "ser", *sets],
                        cwd=ROOT, env=env(), capture_output=True, text=True, timeout=120)
@@ -174,6 +189,7 @@ def test_cli_run_on_two_ranks_matches_serial(tmp_path):
     sp = json.loads((tmp_path / "par" / "summary.json").read_text())
     ss = json.loads((tmp_path / "ser" / "summary.json").read_text())
     assert sp["ranks"] == 2 and ss["ranks"] == 1
+    assert sp["canonical"] is True and ss["canonical"] is False
     assert sp["particles"] == ss["particles"] and sp["steps"] == ss["steps"]
     for k, v in ss["metrics"].items():
         assert abs(sp["metrics"][k] - v) <= 1e-10 * max(1.0, abs(v)), k

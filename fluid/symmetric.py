@@ -1,0 +1,269 @@
+"""Symmetric pair loops: each pair of local rows computed once, both rows updated.
+
+The same equations as forces.py (continuity eq. 1 with delta-SPH, momentum eq. 2 with the
+artificial viscosity of eq. 3, XSPH eq. 4), written for *half lists*: a pair (i, j) of local
+rows appears in one list only, and its term goes to row i and, with the sign its symmetry
+gives, to row j (Newton's third law holds by construction):
+
+* continuity:  m_j v_ij.grad_i W_ij to i,  m_i v_ij.grad_i W_ij to j (v_ij.x_ij and F_ij are
+  symmetric; grad_j W_ji = -grad_i W_ij);
+* delta-SPH:   b_ij V_j to i,  -b_ij V_i to j, b_ij = 2 delta h c0 (rho_ji - rho^H_ji)
+  (x_ji.grad_i W_ij)/(|x_ij|^2 + eta^2) antisymmetric;
+* momentum:    -m_j f_ij to i,  +m_i f_ij to j, f_ij = (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) F_ij x_ij;
+* XSPH:        eps m_j v_ji W_ij/rho_ij to i,  -eps m_i v_ji W_ij/rho_ij to j.
+
+A pair with a ghost row (a periodic image or a halo copy) stays in the local row's list and
+adds to that row only; its twin, the local row seen from the other side, is in the other
+row's list. Half the pairs of the full lists are computed, at the price of a scattered store
+per pair. Which rows own a pair: neighbours.half_lists.
+
+The sums of a row now add terms in the order the rows are visited, not in the order of its
+own list: the results agree with forces.py to round-off, not bit for bit, and a distributed
+run whose bits must not depend on the rank count keeps the full lists (fluid/parallel.py,
+``canonical``).
+
+Threads: the rows [i0, i1) are cut into ``acc.shape[0]`` contiguous chunks, one per thread;
+a chunk adds its own rows' sums to the output and scatters into its own buffer ``acc[c]``,
+merged by :func:`merge` once every row range of the stage is done. With one chunk ``acc`` is
+the output itself (a (1, n) view), and nothing is merged.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from .forces import FLUID, KERNEL_OPTS, kernel_gradient, viscosity
+from .kernels import CUBIC, w
+
+
+@njit(**KERNEL_OPTS)
+def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, h, s,
+               delta, c0, rho0, g, drho, acc, pair_F, pair_j, n_int):
+    """Adds D rho/Dt (eq. 1, plus delta-SPH) of the pairs in the half lists of rows [i0, i1)
+    to ``drho`` (own rows) and ``acc`` (the other row of each pair). As forces.continuity,
+    compacts the pairs within the support into pair_j/pair_F at the positions of the half
+    lists for the momentum stage."""
+    inv_h = 1.0 / h
+    cubic = 1.0 if kernel_id == CUBIC else 0.0
+    rs2 = 4.0 * h * h
+    eta2 = 0.01 * h * h
+    dcoef = 2.0 * delta * h * c0
+    gh0 = rho0 * g[0] / (c0 * c0)
+    gh1 = rho0 * g[1] / (c0 * c0)
+    gh2 = rho0 * g[2] / (c0 * c0)
+    nchunk = acc.shape[0]
+    for c in prange(nchunk):
+        for i in range(i0 + (i1 - i0) * c // nchunk, i0 + (i1 - i0) * (c + 1) // nchunk):
+            xi0 = x[i, 0]
+            xi1 = x[i, 1]
+            xi2 = x[i, 2]
+            vi0 = v[i, 0]
+            vi1 = v[i, 1]
+            vi2 = v[i, 2]
+            rhoi = rho[i]
+            mi = m[i]
+            Vi = V[i]
+            diffuse = dcoef != 0.0 and kind[i] == FLUID
+            dr = 0.0
+            dd = 0.0
+            kk = hstart[i]
+            for k in range(hstart[i], hstart[i + 1]):
+                j = hnbr[k]
+                d0 = xi0 - x[j, 0]
+                d1 = xi1 - x[j, 1]
+                d2 = xi2 - x[j, 2]
+                r2 = d0 * d0 + d1 * d1 + d2 * d2
+                if r2 >= rs2:
+                    continue
+                F, r, D = kernel_gradient(r2, inv_h, s, cubic, eta2)
+                u0 = vi0 - v[j, 0]
+                u1 = vi1 - v[j, 1]
+                u2 = vi2 - v[j, 2]
+                vdotx = u0 * d0 + u1 * d1 + u2 * d2
+                pair_F[kk, 0] = F
+                pair_F[kk, 1] = vdotx
+                pair_j[kk] = j
+                kk += 1
+                vf = vdotx * F
+                dr += m[j] * vf
+                to_j = mi * vf
+                if diffuse and kind[j] == FLUID:
+                    b = ((rho[j] - rhoi) + (gh0 * d0 + gh1 * d1 + gh2 * d2)) * (-r2 * F) * r * D
+                    dd += b * V[j]
+                    to_j -= dcoef * b * Vi
+                if j < n_local:
+                    acc[c, j] += to_j
+            drho[i] += dr + dcoef * dd
+            n_int[i] = kk - hstart[i]
+
+
+@njit(**KERNEL_OPTS)
+def momentum(x, v, rho, pr, c, m, kind, i0, i1, n_local, hstart, pair_j, n_int, pair_F, h,
+             alpha, beta, varphi2, a, phimax, acc, acc_phi):
+    """Adds the pair part of Dv/Dt (eq. 2 with eq. 3) of the compacted half-list pairs of the
+    fluid rows in [i0, i1) to ``a`` (own rows) and ``acc`` (fluid partners), and, when
+    beta > 0 (only then does it enter the time step), the largest |phi_ij| of each row to
+    ``phimax``/``acc_phi``. Gravity and the time-step quantities are
+    added by :func:`finish_momentum`. A wall row owns pairs with ghost rows only: it gets no
+    acceleration, so it is skipped."""
+    use_av = alpha > 0.0 or beta > 0.0
+    # max |phi| enters the time step through beta only (integrator.step_limit)
+    track_phi = beta > 0.0
+    nchunk = acc.shape[0]
+    for ch in prange(nchunk):
+        for i in range(i0 + (i1 - i0) * ch // nchunk, i0 + (i1 - i0) * (ch + 1) // nchunk):
+            if kind[i] != FLUID:
+                continue
+            xi0 = x[i, 0]
+            xi1 = x[i, 1]
+            xi2 = x[i, 2]
+            rhoi = rho[i]
+            pri = pr[i]
+            ci = c[i]
+            mi = m[i]
+            ax = 0.0
+            ay = 0.0
+            az = 0.0
+            phi_i = 0.0
+            for k in range(hstart[i], hstart[i] + n_int[i]):
+                F = pair_F[k, 0]
+                j = pair_j[k]
+                d0 = xi0 - x[j, 0]
+                d1 = xi1 - x[j, 1]
+                d2 = xi2 - x[j, 2]
+                coef = pri + pr[j]
+                if use_av:
+                    vdotx = pair_F[k, 1]
+                    if vdotx < 0.0:
+                        pi_ij, phi = viscosity(vdotx, d0 * d0 + d1 * d1 + d2 * d2 + varphi2,
+                                               rhoi + rho[j], ci + c[j], h, alpha, beta)
+                        coef += pi_ij
+                        if track_phi:
+                            phi_i = phi_i if phi_i > phi else phi
+                            if j < n_local and phi > acc_phi[ch, j]:
+                                acc_phi[ch, j] = phi
+                coef *= F
+                f0 = coef * d0
+                f1 = coef * d1
+                f2 = coef * d2
+                mj = m[j]
+                ax -= mj * f0
+                ay -= mj * f1
+                az -= mj * f2
+                if j < n_local:  # a wall partner's sum is dropped by finish_momentum
+                    acc[ch, j, 0] += mi * f0
+                    acc[ch, j, 1] += mi * f1
+                    acc[ch, j, 2] += mi * f2
+            a[i, 0] += ax
+            a[i, 1] += ay
+            a[i, 2] += az
+            if phi_i > phimax[i]:
+                phimax[i] = phi_i
+
+
+@njit(**KERNEL_OPTS)
+def xsph(x, v, rho, m, kind, n_local, hstart, pair_j, n_int, kernel_id, h, s, eps, dx_xsph, acc):
+    """XSPH correction (eq. 4) of every local fluid row from the compacted half-list pairs;
+    ``dx_xsph`` and ``acc`` are zeroed here (one call per step, no row split)."""
+    inv_h = 1.0 / h
+    nchunk = acc.shape[0]
+    for i in prange(n_local):
+        dx_xsph[i, 0] = 0.0
+        dx_xsph[i, 1] = 0.0
+        dx_xsph[i, 2] = 0.0
+    for ch in prange(nchunk):
+        for i in range(n_local * ch // nchunk, n_local * (ch + 1) // nchunk):
+            if kind[i] != FLUID:
+                continue
+            rhoi = rho[i]
+            mi = m[i]
+            xs0 = 0.0
+            xs1 = 0.0
+            xs2 = 0.0
+            for k in range(hstart[i], hstart[i] + n_int[i]):
+                j = pair_j[k]
+                if kind[j] != FLUID:
+                    continue
+                d0 = x[i, 0] - x[j, 0]
+                d1 = x[i, 1] - x[j, 1]
+                d2 = x[i, 2] - x[j, 2]
+                q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h
+                wij = eps * w(kernel_id, q, s) / (0.5 * (rhoi + rho[j]))
+                u0 = wij * (v[j, 0] - v[i, 0])
+                u1 = wij * (v[j, 1] - v[i, 1])
+                u2 = wij * (v[j, 2] - v[i, 2])
+                xs0 += m[j] * u0
+                xs1 += m[j] * u1
+                xs2 += m[j] * u2
+                if j < n_local:
+                    acc[ch, j, 0] -= mi * u0
+                    acc[ch, j, 1] -= mi * u1
+                    acc[ch, j, 2] -= mi * u2
+            dx_xsph[i, 0] += xs0
+            dx_xsph[i, 1] += xs1
+            dx_xsph[i, 2] += xs2
+    merge3(acc, dx_xsph, n_local)
+
+
+@njit(**KERNEL_OPTS)
+def merge(acc, out, n):
+    """out[j] += sum_c acc[c, j] for rows j < n, and acc back to zero (several chunks only:
+    one chunk is the output itself)."""
+    nchunk = acc.shape[0]
+    if nchunk == 1:
+        return
+    for j in prange(n):
+        t = 0.0
+        for c in range(nchunk):
+            t += acc[c, j]
+            acc[c, j] = 0.0
+        out[j] += t
+
+
+@njit(**KERNEL_OPTS)
+def merge3(acc, out, n):
+    """:func:`merge` for (chunk, row, 3) buffers."""
+    nchunk = acc.shape[0]
+    if nchunk == 1:
+        return
+    for j in prange(n):
+        for d in range(3):
+            t = 0.0
+            for c in range(nchunk):
+                t += acc[c, j, d]
+                acc[c, j, d] = 0.0
+            out[j, d] += t
+
+
+@njit(**KERNEL_OPTS)
+def finish_momentum(v, c, kind, n, g, a, phimax, acc, acc_phi, limits):
+    """After every row range of the momentum stage: merge the chunks, add gravity, zero the
+    wall rows, and fill limits[i, :] = (c_i + |v_i|, |a_i|, max_j |phi_ij|) (integrator.py)."""
+    merge3(acc, a, n)
+    nchunk = acc_phi.shape[0]
+    for i in prange(n):
+        ph = phimax[i]
+        if nchunk > 1:  # every row: a wall partner's phi was scattered too
+            for ch in range(nchunk):
+                ph = ph if ph > acc_phi[ch, i] else acc_phi[ch, i]
+                acc_phi[ch, i] = 0.0
+        vi0 = v[i, 0]
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
+        limits[i, 0] = c[i] + math.sqrt(vi0 * vi0 + vi1 * vi1 + vi2 * vi2)
+        if kind[i] != FLUID:
+            a[i, 0] = 0.0
+            a[i, 1] = 0.0
+            a[i, 2] = 0.0
+            limits[i, 1] = 0.0
+            limits[i, 2] = 0.0
+            continue
+        ax = a[i, 0] + g[0]
+        ay = a[i, 1] + g[1]
+        az = a[i, 2] + g[2]
+        a[i, 0] = ax
+        a[i, 1] = ay
+        a[i, 2] = az
+        limits[i, 1] = math.sqrt(ax * ax + ay * ay + az * az)
+        limits[i, 2] = ph

@@ -1,0 +1,99 @@
+"""Half lists and the symmetric pair loops (fluid/symmetric.py) against the full lists of
+forces.py: each pair once, the same rates to round-off on one and two threads, with walls,
+periodic images, XSPH, delta-SPH and both viscosity terms."""
+import numba
+import numpy as np
+import pytest
+
+from cases.fluid_model import new_particles
+from fluid.geometry import lattice
+from fluid.neighbours import NeighbourSearch
+from fluid.particles import Kind
+from fluid.solver import FluidConfig, FluidSolver
+
+
+class FullListSolver(FluidSolver):
+    symmetric = False
+
+
+def periodic_box_with_floor(dim, seed=0):
+    """Jittered water over a 3-row floor, periodic along x; random v, rho, m."""
+    dx = 0.01
+    n_side = 16 if dim == 2 else 8
+    L = n_side * dx
+    hi = (L, L, L)[:dim]
+    rng = np.random.default_rng(seed)
+    water = lattice((0,) * dim, hi, dx, dim)
+    water[:, :dim] += 0.2 * dx * rng.uniform(-1, 1, size=(len(water), dim))
+    lo_f = [0.0] * dim
+    lo_f[dim - 1] = -3 * dx
+    hi_f = list(hi)
+    hi_f[dim - 1] = 0.0
+    floor = lattice(tuple(lo_f), tuple(hi_f), dx, dim)
+    P = new_particles(water, floor, xsph=True)
+    n = P.n_local
+    P.rho[:n] = 1000.0 * (1 + 0.01 * rng.uniform(-1, 1, n))
+    P.m[:n] = 1000.0 * dx**dim * (1 + 0.1 * rng.uniform(-1, 1, n))
+    P.v[: len(water), :dim] = 0.1 * rng.standard_normal((len(water), dim))
+    cfg = FluidConfig(dim=dim, dx=dx, c0=20.0, alpha=0.1, beta=0.2, xsph=0.5, delta=0.1,
+                      periodic=[(0, 0.0, L)])
+    return cfg, P
+
+
+def by_gid(S):
+    P = S.P
+    n = P.n_local
+    o = np.argsort(P.gid[:n])
+    return {"drho": P.drho[:n][o], "a": P.a[:n][o], "dx_xsph": P.dx_xsph[:n][o],
+            "limits": S._limits[:n][o], "x": P.x[:n][o], "v": P.v[:n][o], "rho": P.rho[:n][o]}
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_half_lists_hold_each_pair_of_local_rows_once(dim):
+    cfg, P = periodic_box_with_floor(dim)
+    S = NeighbourSearch(2 * cfg.h, cfg.skin * cfg.h, cfg.periodic)
+    S.half = True
+    S.build(P)
+    n = P.n_local
+    full = [(i, int(S.nbr[k])) for i in range(n) for k in range(S.nbr_start[i], S.nbr_start[i + 1])]
+    half = [(i, int(S.half_nbr[k])) for i in range(n) for k in range(S.half_start[i], S.half_start[i + 1])]
+    assert len(set(half)) == len(half)
+    local_full = {frozenset(p) for p in full if p[1] < n}
+    local_half = [frozenset(p) for p in half if p[1] < n]
+    assert len(local_half) == len(set(local_half)) and set(local_half) == local_full
+    ghost = [p for p in full if p[1] >= n]
+    assert ghost and set(ghost) <= set(half)  # periodic images: each side keeps its own
+    fluid = P.kind[:n] == Kind.FLUID
+    # a pair of a wall and a fluid row lies in the fluid row's list
+    assert all(fluid[i] for i, j in half if j < n)
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("dim", [2, 3])
+def test_symmetric_loops_match_the_full_lists(dim, threads):
+    if threads > numba.config.NUMBA_NUM_THREADS:
+        pytest.skip("one numba thread only")
+    before = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        runs = []
+        for cls in (FluidSolver, FullListSolver):
+            cfg, P = periodic_box_with_floor(dim)
+            S = cls(cfg, P)
+            first = by_gid(S)  # the rates of the initial state
+            for _ in range(10):
+                S.step()
+            runs.append((first, by_gid(S), S))
+    finally:
+        numba.set_num_threads(before)
+    (f_sym, s_sym, S_sym), (f_full, s_full, _) = runs
+    assert S_sym.symmetric and S_sym.search.half_nbr.shape[0] < 0.6 * S_sym.search.nbr.shape[0]
+    for key in ("drho", "a", "dx_xsph"):
+        scale = np.abs(f_full[key]).max()
+        assert scale > 0
+        assert np.abs(f_sym[key] - f_full[key]).max() < 1e-12 * scale, key
+    # (c + |v|, |a|, max |phi|): beta > 0, so the symmetric loops track phi too
+    assert np.allclose(f_sym["limits"], f_full["limits"], rtol=1e-12, atol=0)
+    for key in ("x", "v", "rho"):
+        assert np.abs(s_sym[key] - s_full[key]).max() < 1e-10 * max(1.0, np.abs(s_full[key]).max()), key
+    assert not np.array_equal(f_sym["drho"], f_full["drho"])  # the sums ran in another order
