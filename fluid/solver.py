@@ -10,9 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-import numpy as np
-
 import numba
+import numpy as np
 
 from . import eos, forces, integrator, symmetric
 from .boundaries import Walls
@@ -190,12 +189,11 @@ class FluidSolver:
         T = numba.get_num_threads()
         if T == 1:
             return out[None]
-        shape = (T,) + out.shape
         if self._acc is None or self._acc[0].shape[1] < out.shape[0] or self._acc[0].shape[0] != T:
             cap = self.P.capacity
             self._acc = (np.zeros((T, cap)), np.zeros((T, cap, 3)))
         buf = self._acc[0] if out.ndim == 1 else self._acc[1]
-        return buf[:, : shape[1]]
+        return buf[:, : out.shape[0]]
 
     def _start_rates(self) -> None:
         if self.symmetric:
