@@ -29,9 +29,10 @@ cubic -> Wendland: height_error_rel developed 0.086 -> 0.068 (H/dx 8), 0.074 -> 
 w_tracer_rms_rel 0.61 -> 0.35, 0.56 -> 0.34; height_decay_rel -0.093 -> -0.034, -0.071 ->
 -0.023 (at similar cost: the wider kernel allows a longer time step). At the paper's spacing
 (stokes-294 at dx 0.5 m, the same run as stokes-73.5 at 0.125 m by Froude scaling), ramp /
-developed: height_error_rel 0.039 / 0.040, height_decay_rel 0.034 / -0.018, w_tracer_rms_rel
-0.25 / 0.34 (the top particle row drifts 1.4-1.6 x the Stokes drift; d/4 and d/2: 0.07-0.13),
-benchmarks/waves/README.md sections 7 and 8. The ramped height_decay_rel is the beat of the
+developed: height_error_rel 0.040 / 0.040, height_decay_rel 0.037 / -0.021, w_tracer_rms_rel
+0.25 / 0.34 (the top particle row drifts 1.4-1.6 x the Stokes drift; d/4 and d/2: 0.06-0.15,
+single particles, not reproducible beyond that level), benchmarks/waves/README.md sections 7,
+8 and 11 (24-25 min per run on one core). The ramped height_decay_rel is the beat of the
 free wave the ramp leaves (5.5-6.5 % of H, period about 3.1-3.6 T) over the 7-period window;
 with the beat fitted out the ramped waves grow 1-4 % per 10 periods like the developed ones
 (section 9, ``diagnose.py beat``).
