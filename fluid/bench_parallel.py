@@ -24,7 +24,6 @@ from pathlib import Path
 
 
 def worker(case: str, n_target: int, steps: int, warm: int, canonical: bool = False) -> None:
-    import numpy as np
     from mpi4py import MPI
 
     from .bench import dam_break
