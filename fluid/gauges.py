@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 from numba import njit
 
+from .halo import periodic_shifts
 from .kernels import sigma, w
 from .particles import Kind
 
@@ -95,39 +96,52 @@ class Gauges:
     def points(self, t: float) -> np.ndarray:
         return np.array([g.position(t) for g in self.pressure]).reshape(-1, 3)
 
-    def _sums(self, pts, radius, h, fill_mode, P, search, xs, n_rows):
+    def _sums(self, pts, radius, h, fill_mode, P, search, xs, n_rows, shifts):
+        """Partial sums over rows j < n_rows of the points pts and of their images pts + S
+        for every shift S in ``shifts`` (one zero shift when the ghost rows are summed)."""
         pts = np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 3)
-        start, rows = search.query_points(pts, radius, P.x, xs)
         num = np.zeros(pts.shape[0])
         den = np.zeros(pts.shape[0])
-        _gauge_sums(pts, start, rows, P.x, P.p, P.m, P.rho, P.kind, n_rows, self.kernel_id, h,
-                    sigma(self.kernel_id, self.dim, h), fill_mode, num, den)
+        a = np.empty(pts.shape[0])
+        b = np.empty(pts.shape[0])
+        s = sigma(self.kernel_id, self.dim, h)
+        for S in shifts:
+            q = pts + S
+            start, rows = search.query_points(q, radius, P.x, xs)
+            _gauge_sums(q, start, rows, P.x, P.p, P.m, P.rho, P.kind, n_rows, self.kernel_id, h,
+                        s, fill_mode, a, b)
+            num += a
+            den += b
         return num, den
 
     def sample(self, P, search, t: float, reduce=None, n_rows=None) -> dict[str, float]:
         """Every gauge's value. ``reduce`` sums partial sums over processes (default: none)
-        and ``n_rows`` limits the sums to the rows this process owns (default: all rows)."""
+        and ``n_rows`` limits the sums to the rows this process owns (default: all rows).
+        Summing owned rows only leaves out the periodic images (ghost rows): the gauge
+        points are then also shifted by every periodic length, so that a gauge at a periodic
+        face sees the rows across it."""
         reduce = reduce or (lambda a: a)
         n_rows = P.n if n_rows is None else n_rows
+        shifts = [np.zeros(3)]
+        if n_rows < P.n:
+            shifts = periodic_shifts(getattr(search, "periodic", ()))
         out: dict[str, float] = {}
         xs = search.gather(P.x)
         if self.pressure:
             q = self.points(t)
             nd = np.zeros(2 * len(self.pressure))
             for k, (g, qg) in enumerate(zip(self.pressure, q)):
-                num, den = self._sums(qg[None, :], g.radius, 0.5 * g.radius, False, P, search, xs, n_rows)
+                num, den = self._sums(qg[None, :], g.radius, 0.5 * g.radius, False, P, search,
+                                      xs, n_rows, shifts)
                 nd[2 * k], nd[2 * k + 1] = num[0], den[0]
             nd = reduce(nd)
             for k, g in enumerate(self.pressure):
                 out[g.name] = float(nd[2 * k] / nd[2 * k + 1]) if nd[2 * k + 1] > 0 else 0.0
-        fill = lambda pts: reduce(self._sums(pts, 2.0 * self.h, self.h, True, P, search, xs, n_rows)[0])
+        fill = lambda pts: reduce(self._sums(pts, 2.0 * self.h, self.h, True, P, search, xs,
+                                             n_rows, shifts)[0])
         for g in self.level:
             out[g.name] = self.level_of(g, fill)
         return out
-
-    def fill(self, pts: np.ndarray, P, search) -> np.ndarray:
-        """The fill sum_j V_j W at each point (all rows of this process)."""
-        return self._sums(pts, 2.0 * self.h, self.h, True, P, search, search.gather(P.x), P.n)[0]
 
     def level_of(self, g: LevelGauge, fill) -> float:
         """Largest s on the gauge's line where fill(points) crosses 1/2 (sampling, bisection)."""

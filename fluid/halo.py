@@ -195,7 +195,6 @@ class Halo:
     def build(self, P, decomp, rc: float) -> None:
         """Make the self images and the halo copies of every neighbour (collective)."""
         import time
-        from mpi4py import MPI
         t0 = time.perf_counter()
         comm, me, size = self.comm, self.comm.rank, self.comm.size
         n = P.n_local

@@ -57,21 +57,38 @@ def update_density(rho, drho, n, dt):
         rho[i] += dt * drho[i]
 
 
+@njit(cache=True, parallel=True)
+def force_limits(a, kind, n, limits):
+    """limits[i, 1] = |a_i| of the fluid rows (0 for walls) after accelerations were added to
+    the momentum stage's (force hooks: contact forces of a coupling)."""
+    for i in prange(n):
+        if kind[i] == FLUID:
+            limits[i, 1] = math.sqrt(a[i, 0] * a[i, 0] + a[i, 1] * a[i, 1] + a[i, 2] * a[i, 2])
+        else:
+            limits[i, 1] = 0.0
+
+
 @njit(cache=True)
 def step_limit(limits, n, h, alpha, beta):
-    """dt limits over rows: acoustic h / max(c + |v| + 0.6 (alpha c + beta phi)) and force sqrt(h/|a|).
+    """dt limits over rows: acoustic h / max(s + 0.6 (alpha s + beta phi)), s = c + |v|, and
+    force sqrt(h/|a|).
 
-    Monaghan 1992 (ARA&A 30, eq. 4.11 with the viscous term) and Monaghan 1989 (force limit).
-    Returns (dt_acoustic, dt_force).
+    Monaghan 1992 (ARA&A 30, eq. 4.11 with the viscous term; alpha s instead of alpha c errs
+    on the safe side) and Monaghan 1989 (force limit). Returns (dt_acoustic, dt_force), NaN
+    when a row's quantities are not finite (the stability guard then stops the run).
     """
     smax = 0.0
     amax = 0.0
+    bad = False
     for i in range(n):
         sig = limits[i, 0] + 0.6 * (alpha * limits[i, 0] + beta * limits[i, 2])
+        bad |= not (sig == sig and limits[i, 1] == limits[i, 1])
         if sig > smax:
             smax = sig
         if limits[i, 1] > amax:
             amax = limits[i, 1]
+    if bad:
+        return np.nan, np.nan
     dt_a = h / smax if smax > 0.0 else np.inf
     dt_f = math.sqrt(h / amax) if amax > 0.0 else np.inf
     return dt_a, dt_f

@@ -97,7 +97,11 @@ def _count(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclud
 @njit(**SCAN_OPTS)
 def _fill(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self,
           any_q, fluid_s, nbr_start, nbr):
-    """The rows counted by _count, in cell order, into nbr[nbr_start[i]:nbr_start[i+1]]."""
+    """The rows counted by _count, in cell order, into nbr[nbr_start[i]:nbr_start[i+1]].
+    Returns the number of rows whose candidates disagree with the count (the two loops are
+    compiled differently and could round a distance at r_c apart; nothing is written past a
+    row's segment)."""
+    bad = 0
     for i in prange(n_query):
         q0 = q[i, 0]
         q1 = q[i, 1]
@@ -106,6 +110,7 @@ def _fill(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude
         iy = min(max(int((q1 - lo[1]) * inv_cell), 0), ncell[1] - 1)
         iz = min(max(int((q2 - lo[2]) * inv_cell), 0), ncell[2] - 1)
         k = nbr_start[i]
+        end = nbr_start[i + 1]
         self_j = i if exclude_self else -1
         anyq = any_q[i]
         for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
@@ -118,8 +123,19 @@ def _fill(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude
                     if d0 * d0 + d1 * d1 + d2 * d2 < rc2 and (anyq or fluid_s[s]):
                         j = order[s]
                         if j != self_j:
-                            nbr[k] = j
+                            if k < end:
+                                nbr[k] = j
                             k += 1
+        if k != end:
+            bad += 1
+    return bad
+
+
+def _check_fill(bad: int) -> None:
+    if bad:
+        raise RuntimeError(f"neighbour search: the list fill disagreed with its count on {bad} "
+                           "row(s) (a distance rounded differently at the list radius); please "
+                           "report this with the scene and its parameters")
 
 
 @njit(cache=True, parallel=True)
@@ -284,8 +300,8 @@ class NeighbourSearch:
                         fluid, fluid_s)
         np.cumsum(counts, out=counts)
         nbr = np.empty(counts[-1], dtype=np.int32)
-        _fill(P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach, True, fluid, fluid_s,
-              counts, nbr)
+        _check_fill(_fill(P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach, True,
+                          fluid, fluid_s, counts, nbr))
         self.nbr_start, self.nbr = counts, nbr
         if self.half:
             self.half_start, self.half_nbr = half_lists(counts, nbr, P.kind, n)
@@ -365,8 +381,8 @@ class NeighbourSearch:
                         every, every)
         np.cumsum(counts, out=counts)
         rows = np.empty(counts[-1], dtype=np.int64)
-        _fill(q, xs, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach, False, every,
-              every, counts, rows)
+        _check_fill(_fill(q, xs, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach,
+                          False, every, every, counts, rows))
         return counts, rows
 
 

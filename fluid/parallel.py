@@ -382,6 +382,13 @@ class ParallelSolver(FluidSolver):
     def _max_v2(self) -> float:
         return self._reduce(super()._max_v2(), self._MPI.MAX)
 
+    def _max_motion(self) -> np.ndarray:
+        t0 = time.perf_counter()
+        out = np.empty(3)
+        self.comm.Allreduce(super()._max_motion(), out, op=self._MPI.MAX)
+        self.t_reduce += time.perf_counter() - t0
+        return out
+
     def _guard(self) -> None:
         msg = None
         try:

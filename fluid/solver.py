@@ -54,24 +54,39 @@ class FluidConfig:
     def check(self) -> None:
         def bad(name, allowed):
             raise ValueError(f"fluid option '{name}' = {getattr(self, name)!r}: allowed {allowed}")
+        def finite(name):
+            v = getattr(self, name)
+            return isinstance(v, (int, float)) and math.isfinite(v)
+
         if self.dim not in (2, 3):
             bad("dim", "2 or 3")
-        for name in ("dx", "h_factor", "rho0", "c0", "gamma", "cfl", "g"):
-            if not (getattr(self, name) >= 0 and math.isfinite(getattr(self, name))):
+        for name in ("dx", "h_factor", "rho0", "c0", "gamma", "cfl", "dt_floor"):
+            if not (finite(name) and getattr(self, name) > 0):
                 bad(name, "a finite number > 0")
-        if self.dx <= 0 or self.c0 <= 0 or self.rho0 <= 0:
-            bad("dx" if self.dx <= 0 else "c0" if self.c0 <= 0 else "rho0", "> 0")
+        # NaN fails every comparison: test for the allowed range, not for the forbidden one
+        for name in ("g", "alpha", "beta", "varphi", "xsph", "delta", "skin"):
+            if not (finite(name) and getattr(self, name) >= 0):
+                bad(name, "a finite number >= 0")
+        if not finite("p0"):
+            bad("p0", "a finite number")
+        if math.isnan(self.p_min):
+            bad("p_min", "a number or -inf")
         if self.kernel not in KERNELS:
             bad("kernel", " or ".join(KERNELS))
         if self.eos not in eos.EOS:
             bad("eos", " or ".join(eos.EOS))
-        if not 0 < self.cfl <= 1.0:
+        if self.eos == "tait" and not self.gamma > 1.0:
+            bad("gamma", "> 1 with the Tait EOS")
+        if not self.cfl <= 1.0:
             bad("cfl", "in (0, 1]")
-        for name in ("alpha", "beta", "xsph", "delta", "skin"):
-            if getattr(self, name) < 0:
-                bad(name, ">= 0")
-        if self.xsph > 1.0:
+        if not self.xsph <= 1.0:
             bad("xsph", "in [0, 1]")
+        if not self.dt_floor < 1.0:
+            bad("dt_floor", "in (0, 1): a fraction of the first time step")
+        for entry in self.periodic:
+            if len(entry) != 3 or int(entry[0]) not in range(self.dim) or not entry[2] > entry[1]:
+                raise ValueError(f"fluid option 'periodic' entry {entry!r}: allowed (axis, lo, hi) "
+                                 f"with axis in 0..{self.dim - 1} and hi > lo")
 
     @property
     def h(self) -> float:
@@ -271,6 +286,7 @@ class FluidSolver:
         every momentum stage. A caller may also lower ``solver.dt`` before a step."""
         self.force_hooks.append(hook)
         hook(self)
+        integrator.force_limits(self.P.a, self.P.kind, self.P.n_local, self._limits)
         self.dt = min(self.dt, self._next_dt())
 
     def _next_dt(self) -> float:
@@ -284,7 +300,9 @@ class FluidSolver:
         cfg, P = self.cfg, self.P
         dt = self.dt
         half = 0.5 * dt
-        if self.search.needs_rebuild(P, margin=2.0 * dt * float(np.sqrt(self._max_v2()))):
+        # a row moves dt (v + dt a/2 + dx_xsph) in this step; the lists must still hold then
+        vmax, amax, xmax = self._max_motion()
+        if self.search.needs_rebuild(P, margin=dt * (2.0 * vmax + 0.5 * dt * amax + xmax)):
             self._rebuild()
         n = P.n_local
         self._keep_good()
@@ -296,6 +314,8 @@ class FluidSolver:
         self._momentum()                                                           # 4
         for hook in self.force_hooks:
             hook(self)
+        if self.force_hooks:  # the hooks' accelerations enter the force limit of the next dt
+            integrator.force_limits(P.a, P.kind, n, self._limits)
         integrator.kick(P.v, P.a, P.kind, n, half)                                 # 5
         self.t += dt
         self.steps += 1
@@ -309,16 +329,22 @@ class FluidSolver:
     def _max_v2(self) -> float:
         return float(integrator.max_speed2(self.P.v, self.P.n_local))
 
+    def _max_motion(self) -> np.ndarray:
+        """(max |v|, max |a|, max |dx_xsph|) over the local rows (over every rank: parallel.py)."""
+        n = self.P.n_local
+        x2 = integrator.max_speed2(self._dx_xsph, n) if self.cfg.xsph > 0 else 0.0
+        return np.sqrt(np.array([integrator.max_speed2(self.P.v, n),
+                                 integrator.max_speed2(self.P.a, n), x2]))
+
     # -- stability guard --------------------------------------------------------------------
     def _keep_good(self) -> None:
         n = self.P.n_local
         if self._last_good is None or self._last_good["x"].shape[0] != n:
             self._last_good = {k: getattr(self.P, k)[:n].copy() for k in ("x", "v", "rho", "a", "drho")}
-            self._last_good_t = self.t
-            return
-        for k, arr in self._last_good.items():
-            np.copyto(arr, getattr(self.P, k)[:n])
-        self._last_good_t = self.t
+        else:
+            for k, arr in self._last_good.items():
+                np.copyto(arr, getattr(self.P, k)[:n])
+        self._last_good_t, self._last_good_steps, self._last_good_dt = self.t, self.steps, self.dt
 
     def last_good_state(self) -> dict:
         """The state at the start of the last step (what a failed step started from)."""
@@ -328,7 +354,9 @@ class FluidSolver:
         if self._last_good is not None:
             for k, arr in self._last_good.items():
                 st["p_" + k] = arr.copy()
-            st["t"] = np.array(self._last_good_t)
+            # the clock of the same moment (the failed step may have advanced steps and dt)
+            st.update(t=np.array(self._last_good_t), steps=np.array(self._last_good_steps),
+                      dt=np.array(self._last_good_dt))
         return st
 
     def _fail(self, i: int, what: str) -> None:

@@ -24,7 +24,6 @@ def dam_break_solver(opts):
     scene = get(opts.get("scene", "dam-break"))
     vals = {"dx": float(opts.get("dx", 0.05715 / 16 if "scene" not in opts else 0.05)), "t_end": 1.0}
     cfg = scene.resolve(vals)
-    from cases.fluid_model import FluidModel
     serial = scene.build(cfg).solver if opts.get("serial") else None
     if serial is None:
         import cases.fluid_model as fm

@@ -1,5 +1,6 @@
 """Gauges on a block of still water: level at the surface, pressure rho g depth."""
 import numpy as np
+import pytest
 
 from cases.fluid_model import new_particles
 from fluid.eos import TAIT
@@ -44,3 +45,36 @@ def test_gauges_take_no_part_in_sums():
         s2.step()
         s2.sample_gauges()
     assert np.array_equal(A.x[: A.n_local], B.x[: B.n_local])
+
+
+def test_gauges_at_a_periodic_face_same_in_a_distributed_solver():
+    """A distributed solver sums owned rows only (no periodic images): its gauges at and near
+    the periodic face x = 0 must still read what the serial solver's do."""
+    pytest.importorskip("mpi4py")
+    from mpi4py import MPI
+
+    from fluid.parallel import ParallelSolver
+
+    dx, H, L = 0.05, 0.4, 1.0
+
+    def solver(cls, **kw):
+        P = new_particles(lattice((0, 0), (L, H), dx, 2), box_walls((0, 0), (L, 0.6), dx, 2, 3,
+                                                                     sides=[(1, 0)]))
+        cfg = FluidConfig(dim=2, dx=dx, c0=20.0, periodic=[(0, 0.0, L)])
+        initialise(P, dx, 1, cfg.g, TAIT, cfg.rho0, cfg.c0, cfg.gamma, 2)
+        gauges = Gauges(pressure=[PressureGauge(f"p{i}", (xg, 0.1, 0.0), radius=2 * cfg.h)
+                                  for i, xg in enumerate((0.0, 0.02, 0.5, 0.99))],
+                        level=[LevelGauge(f"level{i}", (xg, 0.0, 0.0), (0, 1, 0), 0.6)
+                               for i, xg in enumerate((0.0, 0.02, 0.5, 0.99))],
+                        h=cfg.h, dim=2)
+        return cls(cfg, P, gauges=gauges, **kw)
+
+    ser = solver(FluidSolver)
+    par = solver(ParallelSolver, comm=MPI.COMM_SELF)
+    for S in (ser, par):
+        for _ in range(3):
+            S.step()
+    gs, gp = ser.sample_gauges(), par.sample_gauges()
+    assert abs(gs["level0"] - H) < 0.5 * dx and abs(gs["level2"] - H) < 0.5 * dx
+    for k in gs:
+        assert gp[k] == pytest.approx(gs[k], rel=1e-9, abs=1e-9), k
