@@ -51,7 +51,10 @@ def main(argv=None) -> int:
             for name, sc in sorted(registry().items()):
                 print(f"{name:20s} {sc.summary}")
             return 0
-        scene = get(args.scene)
+        try:
+            scene = get(args.scene)
+        except KeyError as exc:  # only the lookup: any other KeyError is a bug with a traceback
+            raise ConfigError(exc.args[0]) from None
         if args.cmd == "show":
             for p in scene.all_params().values():
                 print(f"{p.name:16s} {p.default!r:>12}  {p.doc}  ({p.allowed()})")
@@ -72,6 +75,9 @@ def main(argv=None) -> int:
             except RunFailed as exc:
                 print(f"error: {exc}", file=sys.stderr)
                 return 3
+            except KeyboardInterrupt:
+                print(f"\ninterrupted: the run's record is in {out / 'summary.json'}", file=sys.stderr)
+                return 130
             counts = ", ".join(f"{summary[k]} {k}" for k in ("particles", "elements") if summary[k])
             print(f"{scene.name}: {counts}, {summary['ranks']} rank(s), {summary['steps']} steps, "
                   f"{summary['wall_s']:.1f} s wall")
@@ -81,17 +87,20 @@ def main(argv=None) -> int:
             return 0
         if args.cmd == "report":
             from .report import report
-            values = None
-            if args.dx:
-                values = [float(v) for v in args.dx.split(",")]
-            elif args.values:
-                values = [v for v in args.values.split(",")]
+            values = None  # strings: report() parses and checks every one before the first run
+            if args.dx is not None and args.values is not None:
+                raise ConfigError("report takes --dx or --values, not both")
+            if args.dx is not None and scene.report_param != "dx":
+                raise ConfigError(f"scene '{scene.name}' reports over '{scene.report_param}', not dx: "
+                                  f"use --values")
+            text = args.dx if args.dx is not None else args.values
+            if text is not None:
+                values = [v.strip() for v in text.split(",")]
             report(scene, values, _parse_sets(args.set), Path(args.out or f"runs/report-{scene.name}"),
                    rerun=args.rerun)
             return 0
-    except (ConfigError, KeyError) as exc:
-        msg = exc.args[0] if isinstance(exc, KeyError) else str(exc)
-        print(f"error: {msg}", file=sys.stderr)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     return 1
 

@@ -7,6 +7,7 @@ come, so a stopped run keeps everything recorded up to then.
 from __future__ import annotations
 
 import json
+import math
 import os
 from pathlib import Path
 
@@ -25,7 +26,22 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
 
 
 def write_json(path: Path, obj) -> None:
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=False, default=_jsonable) + "\n").encode())
+    """Standard JSON (no bare NaN/Infinity tokens): a non-finite number is written as null."""
+    text = json.dumps(_finite(obj), indent=2, sort_keys=False, default=_jsonable, allow_nan=False)
+    atomic_write_bytes(path, (text + "\n").encode())
+
+
+def _finite(o):
+    """``o`` with numpy values made plain and every NaN/inf float replaced by None."""
+    if isinstance(o, (np.generic, np.ndarray)):
+        o = o.tolist()
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple, set)):
+        return [_finite(v) for v in o]
+    return o
 
 
 def _jsonable(o):
@@ -41,7 +57,10 @@ def _jsonable(o):
 def save_npz(path: Path, arrays: dict) -> None:
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **arrays)
+    with open(tmp, "wb") as f:  # a file object: np.savez appends no suffix; fsync as atomic_write_bytes
+        np.savez(f, **arrays)
+        f.flush()
+        os.fsync(f.fileno())
     os.replace(tmp, path)
 
 
@@ -93,17 +112,25 @@ class CsvSeries:
 
 
 class PvdSeries:
-    """A ParaView time series: DIR/NAME/NAME_00000.vtu ... and the index DIR/NAME.pvd."""
+    """A ParaView time series: DIR/NAME/NAME_00000.vtu ... and the index DIR/NAME.pvd.
+
+    ``entries`` (a restart's record of frames written so far) keeps only the frames whose files
+    exist in ``out_dir``: a run continued into another folder lists the frames it writes there,
+    not those left in the original folder (the CSV series, in contrast, are carried whole).
+    """
 
     def __init__(self, out_dir: Path, name: str, entries=None):
         self.out_dir = Path(out_dir)
         self.name = name
         (self.out_dir / name).mkdir(parents=True, exist_ok=True)
-        self.entries: list[tuple[float, str]] = list(entries or [])
+        self.entries: list[tuple[float, str]] = [(float(t), str(f)) for t, f in entries or []
+                                                 if (self.out_dir / str(f)).is_file()]
 
     def write(self, t: float, frame) -> None:
         k = len(self.entries)
-        rel = f"{self.name}/{self.name}_{k:05d}.vtu"
+        used = {f for _, f in self.entries}
+        while (rel := f"{self.name}/{self.name}_{k:05d}.vtu") in used:  # entries dropped on restart
+            k += 1
         pts = np.ascontiguousarray(frame.points, dtype=np.float64)
         cells = frame.cells
         if cells is None:

@@ -4,7 +4,9 @@ A scene may name start variants, ``report_variants = {"ramp": {}, "developed": {
 True}}`` (name -> parameter settings): each report value is then run once per variant, the
 table gets a ``variant`` column and the plot one line style per variant. A ``--set`` of a
 parameter that a variant sets overrides it, so that variant collapses onto the others and is
-run once (e.g. ``--set developed=true`` runs the developed start only).
+run once, named after what is run (``--set developed=true`` runs the developed start only,
+named "developed"; a value no variant has names it, e.g. "c0=30"). Every value and setting is
+parsed and checked before the first run.
 
 Each run goes to ``OUT/[VARIANT_]PARAM_VALUE``. A folder that already holds a finished run
 (summary.json) of the same scene with the same resolved parameters, output-only settings
@@ -17,28 +19,46 @@ run again. ``rerun=True`` (``--rerun``) runs everything again regardless.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from . import output
 from .provenance import code_digest
 from .runner import RunFailed, run
-from .scene import OUTPUT_ONLY
+from .scene import OUTPUT_ONLY, ConfigError
 
 FIXED_COLUMNS = ("variant", "value", "particles", "elements", "steps", "wall_s")
 
 
 def _variants(scene, fixed: dict) -> list[tuple[str, dict]]:
-    """(name, settings) of each start variant of the scene that the fixed settings leave distinct."""
+    """(name, settings) of each start variant of the scene that the fixed settings leave distinct.
+
+    A variant whose settings the fixed ones override is named after what is run: the variant
+    the fixed value agrees with (``--set developed=true``: "developed"), else the fixed setting
+    itself ("c0=30"; "NAME+c0=30" where the variant keeps settings of its own)."""
     variants = dict(getattr(scene, "report_variants", None) or {"": {}})
-    out, seen = [], []
+    allp = scene.all_params()
+
+    def typed(k, v):
+        p = allp.get(k)
+        if p is None:  # an unknown parameter: scene.resolve names it
+            return v
+        return p.parse(v) if isinstance(v, str) else p.check(v)
+
+    chosen, order = {}, []
     for name, settings in variants.items():
         eff = {k: v for k, v in settings.items() if k not in fixed}
-        key = sorted((k, str(v)) for k, v in eff.items())
-        if key in seen:
-            continue
-        seen.append(key)
-        out.append((name, eff))
-    return out
+        conflict = [k for k, v in settings.items() if k in fixed and typed(k, v) != typed(k, fixed[k])]
+        if conflict:
+            setby = "+".join(f"{k}={fixed[k]}" for k in conflict)
+            name = f"{name}+{setby}" if eff else setby
+        key = tuple(sorted((k, str(v)) for k, v in eff.items()))
+        if key not in chosen:
+            order.append(key)
+            chosen[key] = (bool(conflict), name, eff)
+        elif chosen[key][0] and not conflict:  # the variant that agrees with the fixed settings
+            chosen[key] = (False, name, eff)
+    return [(chosen[k][1], chosen[k][2]) for k in order]
 
 
 def _finished(scene, settings: dict, folder: Path) -> dict | None:
@@ -68,37 +88,46 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
     """Run ``scene`` once per value of its report parameter (and per start variant, if the
     scene has any); print one table and plot every metric against wall time."""
     param = scene.report_param
-    values = list(values or scene.report_values)
+    allp = scene.all_params()
+    if param not in allp:
+        raise ConfigError(f"scene '{scene.name}' reports over '{param}', which is not one of its parameters")
+    values = list(scene.report_values if values is None else values)
     if not values:
-        raise ValueError(f"scene '{scene.name}' has no report values; pass --dx or --values")
+        raise ConfigError(f"scene '{scene.name}' has no report values; pass --dx or --values")
+    values = [allp[param].parse(v) if isinstance(v, str) else allp[param].check(v) for v in values]
     fixed = dict(fixed or {})
+    if param in fixed:
+        raise ConfigError(f"report varies '{param}': give its values with --dx/--values, not --set")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    rows = []
     variants = _variants(scene, fixed)
-    total, k = len(variants) * len(values), 0
+    plan = []  # every setting resolved before the first run: a bad one stops before any work
     for vname, vset in variants:
         for val in values:
-            k += 1
             settings = dict(scene.report_overrides)
             settings.update(vset)
             settings.update(fixed)
             settings[param] = val
+            scene.resolve(settings)
             tag = f"{vname}_{param}_{val}" if vname else f"{param}_{val}"
-            s = None if rerun else _finished(scene, settings, out / tag)
-            if s is not None:
-                print(f"{tag}: reused the finished run in {out / tag}", flush=True)
-            else:
-                print(f"{tag}: running ({k} of {total}; progress on stderr)", flush=True)
-                try:
-                    s = run(scene, settings, out / tag)
-                except RunFailed as exc:
-                    print(f"{tag}: failed: {exc}")
-                    continue
-                print(f"{tag}: done in {s['wall_s']:.1f} s", flush=True)
-            rows.append({"variant": vname or "-", "value": val, "particles": s["particles"],
-                         "elements": s["elements"], "steps": s["steps"], "wall_s": s["wall_s"],
-                         **s["metrics"]})
+            plan.append((vname, val, settings, tag))
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    total = len(plan)
+    for k, (vname, val, settings, tag) in enumerate(plan, 1):
+        s = None if rerun else _finished(scene, settings, out / tag)
+        if s is not None:
+            print(f"{tag}: reused the finished run in {out / tag}", flush=True)
+        else:
+            print(f"{tag}: running ({k} of {total}; progress on stderr)", flush=True)
+            try:
+                s = run(scene, settings, out / tag)
+            except RunFailed as exc:
+                print(f"{tag}: failed: {exc}")
+                continue
+            print(f"{tag}: done in {s['wall_s']:.1f} s", flush=True)
+        metrics = {m: (math.nan if v is None else v) for m, v in s["metrics"].items()}  # null in JSON
+        rows.append({"variant": vname or "-", "value": val, "particles": s["particles"],
+                     "elements": s["elements"], "steps": s["steps"], "wall_s": s["wall_s"], **metrics})
     if not rows:
         return rows
     metric_names = [k for k in rows[0] if k not in FIXED_COLUMNS]
@@ -106,8 +135,12 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
         metric_names += [k for k in r if k not in FIXED_COLUMNS and k not in metric_names]
     print(format_table(rows, param, metric_names))
     output.write_json(out / "report.json", {"scene": scene.name, "param": param, "rows": rows})
-    _plot(scene, rows, metric_names, out / "report.png")
-    print(f"report: {out.resolve()} (report.json, report.png)")
+    written = ["report.json"]
+    if _plot(scene, rows, metric_names, out / "report.png"):
+        written.append("report.png")
+    else:
+        (out / "report.png").unlink(missing_ok=True)  # an earlier report's plot is not this one
+    print(f"report: {out.resolve()} ({', '.join(written)})")
     return rows
 
 
@@ -122,20 +155,22 @@ def format_table(rows, param: str, metric_names) -> str:
     return "\n".join(lines)
 
 
-def _plot(scene, rows, metric_names, path: Path) -> None:
+def _plot(scene, rows, metric_names, path: Path) -> bool:
+    """Plot every error metric against wall time into ``path``; False (nothing written) when
+    no metric is an error metric."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     errs = [m for m in metric_names if m.endswith("_error_rel") or m.endswith("_rel") or m.endswith("_dx")]
     if not errs:
-        return
+        return False
     variants = list(dict.fromkeys(r["variant"] for r in rows))
     styles = ["o-", "s--", "^:", "d-."]
     fig, ax = plt.subplots(figsize=(7, 5) if len(variants) > 1 else (6, 4.5))
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for im, m in enumerate(errs):
         for iv, v in enumerate(variants):
-            rv = [r for r in rows if r["variant"] == v and m in r]
+            rv = [r for r in rows if r["variant"] == v and m in r and math.isfinite(r[m])]
             if not rv:
                 continue
             wall = [r["wall_s"] for r in rv]
@@ -156,3 +191,4 @@ def _plot(scene, rows, metric_names, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return True

@@ -4,21 +4,29 @@
 writes into ``out``: config.json (rerunnable), summary.json, one CSV per recorded series
 (gauges.csv first), ParaView series (NAME.pvd + NAME/*.vtu), restart.npz at restart_dt.
 An unstable run writes last_good.npz, a last frame and a summary with status "unstable",
-then stops with its message.
+then stops with its message. A Ctrl-C (the step in progress finishes first) or an unexpected
+error writes a summary with status "interrupted" or "failed" and the error, and restart.npz of
+the last step's end (or last_good.npz when stopped inside a step), then re-raises. A finished
+run's summary has status "completed"; the summary of an earlier run in ``out`` is removed at
+the start. ``restart`` continues a saved state: only run-control parameters (RUN_PARAMS: t_end,
+intervals, max_steps) may then differ from the saved ones.
 """
 from __future__ import annotations
 
 import json
 import math
+import signal
 import sys
+import threading
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from . import output
 from .provenance import code_digest
-from .scene import ConfigError, Scene
+from .scene import RUN_PARAMS, ConfigError, Scene
 
 RESTART_FILE = "restart.npz"
 
@@ -73,18 +81,22 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     values = dict(values or {})
     state = None
     if restart is not None:
-        state = output.load_npz(Path(restart))
+        state = _load_restart(Path(restart))
         saved = json.loads(str(state["r_config"]))
-        if saved["scene"] != scene.name:
-            raise ConfigError(f"restart file {restart} is of scene '{saved['scene']}', not '{scene.name}'")
-        merged = dict(saved["parameters"])
-        merged.update(values)  # e.g. a later t_end
-        values = merged
+        if saved.get("scene") != scene.name:
+            raise ConfigError(f"restart file {restart} is of scene '{saved.get('scene')}', not '{scene.name}'")
+        values = _restart_values(scene, saved.get("parameters", {}), values, restart)
     cfg = scene.resolve(values)
     out = Path(out)
     root = _is_root()
     if root:
-        out.mkdir(parents=True, exist_ok=True)
+        if out.exists() and not out.is_dir():
+            raise ConfigError(f"output folder {out} is an existing file, not a folder")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"cannot create the output folder {out}: {exc.strerror or exc}") from None
+        (out / "summary.json").unlink(missing_ok=True)  # an earlier run's record is not this run's
     t_wall0 = time.perf_counter()
     code = code_digest()  # the sources as the run starts (an edit during a long run is not its code)
     model = scene.build(cfg)
@@ -137,73 +149,198 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         if root:
             output.save_npz(path, st)
 
+    def record(status, message, metrics):
+        summary = {
+            "scene": scene.name,
+            "status": status,
+            "message": message,
+            "parameters": cfg,
+            "particles": int(getattr(model, "n_particles", 0)),
+            "elements": int(getattr(model, "n_elements", 0)),
+            "ranks": int(getattr(model, "ranks", 1)),
+            "canonical": _canonical(model),
+            "steps": int(model.steps),
+            "t": float(model.t),
+            "wall_s": time.perf_counter() - t_wall0,
+            "code": code,
+            "metrics": metrics,
+        }
+        if root:
+            output.write_json(out / "summary.json", summary)
+        return summary
+
     status, message = "completed", ""
+    phase = ["record"]  # "between": the model and the records are at one step's end (a restart may be written)
+    sigint = _DeferredInterrupt()
     try:
-        while True:
-            if model.t >= next_sample - eps:
+        with sigint:
+            try:
+                while True:
+                    phase[0] = "record"
+                    if model.t >= next_sample - eps:
+                        sample()
+                        next_sample = _next(next_sample, cfg["sample_dt"], model.t)
+                    if model.t >= next_frame - eps:
+                        frames()
+                        next_frame = _next(next_frame, cfg["output_dt"], model.t) if cfg["output_dt"] > 0 else math.inf
+                    if cfg["restart_dt"] > 0 and model.t >= next_restart - eps:
+                        next_restart = _next(next_restart, cfg["restart_dt"], model.t)
+                        if model.steps > 0:
+                            save_restart(out / RESTART_FILE)
+                    if model.t >= t_end - eps or (max_steps and model.steps >= max_steps):
+                        break
+                    phase[0] = "step"
+                    model.step()
+                    phase[0] = "between"
+                    sigint.check()  # a Ctrl-C during the step stops here, at the step's end
+                    progress.update(model)
+            except Exception as exc:  # the stability guards of every solver end here
+                if type(exc).__name__ != "StabilityError":
+                    raise
+                status, message = "unstable", str(exc)
+                if hasattr(model, "last_good_state"):
+                    st = {"m_" + k: v for k, v in model.last_good_state().items()}  # collective with ranks
+                    if root:
+                        output.save_npz(out / "last_good.npz", st)
+                    message += f"; last good state written to {out / 'last_good.npz'}"
+            phase[0] = "end"
+            if status == "completed" and hasattr(model, "finalize"):
+                model.finalize()  # a coupled model's ranks close their last exchange together
+            progress.update(model, force=True)
+            progress.done()
+            if not _from_root(_frame_written_at(pvd, model.t)):
+                frames()  # the last state, also of an unstable run
+            if status == "completed" and not _from_root(_sampled_at(series, model.t)):
                 sample()
-                next_sample = _next(next_sample, cfg["sample_dt"], model.t)
-            if model.t >= next_frame - eps:
-                frames()
-                next_frame = _next(next_frame, cfg["output_dt"], model.t) if cfg["output_dt"] > 0 else math.inf
-            if cfg["restart_dt"] > 0 and model.t >= next_restart - eps:
-                next_restart = _next(next_restart, cfg["restart_dt"], model.t)
-                if model.steps > 0:
-                    save_restart(out / RESTART_FILE)
-            if model.t >= t_end - eps or (max_steps and model.steps >= max_steps):
-                break
-            model.step()
-            progress.update(model)
-    except Exception as exc:  # the stability guards of every solver end here
-        if type(exc).__name__ != "StabilityError":
-            raise
-        status, message = "unstable", str(exc)
-        if hasattr(model, "last_good_state"):
-            st = {"m_" + k: v for k, v in model.last_good_state().items()}  # collective with ranks
-            if root:
-                output.save_npz(out / "last_good.npz", st)
-            message += f"; last good state written to {out / 'last_good.npz'}"
-    if status == "completed" and hasattr(model, "finalize"):
-        model.finalize()  # a coupled model's ranks close their last exchange together
-    progress.update(model, force=True)
-    progress.done()
-    if not _from_root(_frame_written_at(pvd, model.t)):
-        frames()  # the last state, also of an unstable run
-    if status == "completed" and not _from_root(_sampled_at(series, model.t)):
-        sample()
-    for s in series.values():
-        s.close()
-    arrays = {n: s.arrays() for n, s in series.items()}
-    metrics = {}
-    if status == "completed":
-        view = getattr(model, "root_view", None)
-        if view is None:
-            metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()}
-        else:  # a distributed model: the scene's metrics on rank 0, which holds the series
-            with view() as whole:
-                metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()} if whole else {}
-            metrics = _from_root(metrics)
-    wall = time.perf_counter() - t_wall0
-    summary = {
-        "scene": scene.name,
-        "status": status,
-        "message": message,
-        "parameters": cfg,
-        "particles": int(getattr(model, "n_particles", 0)),
-        "elements": int(getattr(model, "n_elements", 0)),
-        "ranks": int(getattr(model, "ranks", 1)),
-        "canonical": _canonical(model),
-        "steps": int(model.steps),
-        "t": float(model.t),
-        "wall_s": wall,
-        "code": code,
-        "metrics": metrics,
-    }
-    if root:
-        output.write_json(out / "summary.json", summary)
+            for s in series.values():
+                s.close()
+            arrays = {n: s.arrays() for n, s in series.items()}
+            metrics = {}
+            if status == "completed":
+                view = getattr(model, "root_view", None)
+                if view is None:
+                    metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()}
+                else:  # a distributed model: the scene's metrics on rank 0, which holds the series
+                    with view() as whole:
+                        metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()} if whole else {}
+                    metrics = _from_root(metrics)
+    except BaseException as exc:  # Ctrl-C or a bug: keep the record of the run, then re-raise
+        progress.done()
+        for s in series.values():
+            s.close()
+        failed = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+        text = f"{failed} at step {model.steps}, t = {model.t:.6g} s: {type(exc).__name__}"
+        text += f": {exc}" if str(exc) else ""
+        text += _save_after_failure(model, phase[0], save_restart, out, root)
+        record(failed, text, {})
+        raise
+    summary = record(status, message, metrics)
     if status != "completed":
         raise RunFailed(message)
     return summary
+
+
+RUN_CONTROL = tuple(p.name for p in RUN_PARAMS)
+
+
+def _load_restart(path: Path) -> dict:
+    """The arrays of a restart file written by this runner, or a ConfigError saying why not."""
+    try:
+        state = output.load_npz(path)
+    except FileNotFoundError:
+        raise ConfigError(f"restart file {path} does not exist") from None
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise ConfigError(f"cannot read restart file {path}: {exc}") from None
+    missing = [k for k in ("r_config", "r_next", "r_series", "r_pvd") if k not in state]
+    if missing:
+        raise ConfigError(f"{path} is not a restart file of this program (it lacks {', '.join(missing)}; "
+                          f"a last_good.npz holds only a model state): use a {RESTART_FILE} written at "
+                          f"restart_dt")
+    try:
+        json.loads(str(state["r_config"]))["parameters"]
+    except (ValueError, KeyError, TypeError):
+        raise ConfigError(f"{path} is not a restart file of this program (its r_config is not a "
+                          f"run configuration)") from None
+    return state
+
+
+def _restart_values(scene: Scene, saved: dict, values: dict, restart) -> dict:
+    """The saved parameters with ``values`` laid over them; only run-control parameters
+    (RUN_CONTROL: end time, intervals, step limit) may differ from the saved ones, the others
+    define the saved state."""
+    allp = scene.all_params()
+    merged = dict(saved)
+    for key, val in values.items():
+        if key in RUN_CONTROL or key not in allp:  # an unknown key: scene.resolve names it
+            merged[key] = val
+            continue
+        p = allp[key]
+        new = p.parse(val) if isinstance(val, str) else p.check(val)
+        old = saved.get(key, p.default)
+        if new != old:
+            raise ConfigError(
+                f"parameter '{key}': value {val!r} differs from {old!r} of the saved state in {restart}; "
+                f"with --restart only the run-control parameters may change: {', '.join(RUN_CONTROL)}")
+        merged[key] = new
+    return merged
+
+
+def _world_size() -> int:
+    try:
+        from mpi4py import MPI
+    except ImportError:  # pragma: no cover
+        return 1
+    return MPI.COMM_WORLD.size if MPI.Is_initialized() else 1
+
+
+def _save_after_failure(model, phase: str, save_restart, out: Path, root: bool) -> str:
+    """After Ctrl-C or an unexpected error: a restart file of the last state where the model
+    and the records are at one step's end, else the model's last good state (when it keeps
+    one); with several ranks nothing (a collective write could hang). Returns what was written,
+    for the message."""
+    if _world_size() > 1:
+        return ""
+    try:
+        if phase == "between" and model.steps > 0 and getattr(model, "restartable", True):
+            save_restart(out / RESTART_FILE)
+            return f"; restart file of the last state written to {out / RESTART_FILE}"
+        if phase == "step" and hasattr(model, "last_good_state"):
+            st = {"m_" + k: v for k, v in model.last_good_state().items()}
+            if root:
+                output.save_npz(out / "last_good.npz", st)
+            return f"; last good state written to {out / 'last_good.npz'}"
+    except Exception as exc:  # the record of the run comes first
+        return f"; writing the last state failed: {type(exc).__name__}: {exc}"
+    return ""
+
+
+class _DeferredInterrupt:
+    """While active (main thread, one process): a Ctrl-C lets the step in progress finish and
+    stops the run at its end (``check`` raises KeyboardInterrupt), so the restart file written
+    then continues the run exactly; a second Ctrl-C interrupts at once."""
+
+    def __init__(self):
+        self.hit, self.prev = False, None
+
+    def __enter__(self):
+        if (threading.current_thread() is threading.main_thread() and _world_size() == 1
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+            self.prev = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def _handler(self, signum, frame):
+        self.hit = True
+        signal.signal(signal.SIGINT, self.prev)
+
+    def check(self) -> None:
+        if self.hit:
+            self.hit = False
+            raise KeyboardInterrupt("Ctrl-C (stopped at the end of a step)")
+
+    def __exit__(self, *exc):
+        if self.prev is not None:
+            signal.signal(signal.SIGINT, self.prev)
+        return False
 
 
 def _canonical(model) -> bool:

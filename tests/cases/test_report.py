@@ -33,7 +33,7 @@ def test_report_variants_and_collapse(tmp_path, capsys):
     assert (tmp_path / "a" / "soft_dx_0.1" / "summary.json").exists()
     assert (tmp_path / "a" / "report.png").stat().st_size > 1000
     rows = report(sc, [0.1], {**fixed, "c0": "30"}, tmp_path / "b")
-    assert len(rows) == 1 and rows[0]["variant"] == "soft"
+    assert len(rows) == 1 and rows[0]["variant"] == "c0=30"  # named after what is run
 
 
 def test_wave_scenes_report_ramp_and_developed():
