@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import math
 
 import numpy as np
 
@@ -97,21 +96,12 @@ class FluidModel:
         S = self.solver
         S.update_pressure()
         if getattr(S, "distributed", False):  # gathered on rank 0, gid order
-            G = S.gather_fields(("x", "v", "p", "rho", "kind", "gid"))
+            G = S.gather_fields(PARTICLE_FIELDS)
             if G is None:
                 return []
-            data = {"velocity": G["v"], "pressure": G["p"], "density": G["rho"],
-                    "kind": G["kind"].astype(np.int32), "gid": G["gid"].astype(np.int64)}
-            out = [Frame("particles", G["x"], data)]
-            if S.gauges is not None and S.gauges.pressure:
-                q = S.gauges.points(S.t)
-                out.append(Frame("gauges", q, {"kind": np.full(len(q), int(Kind.GAUGE), np.int32)}))
-            return out
-        P = S.P
-        n = P.n_local
-        data = {"velocity": P.v[:n].copy(), "pressure": P.p[:n].copy(), "density": P.rho[:n].copy(),
-                "kind": P.kind[:n].astype(np.int32), "gid": P.gid[:n].astype(np.int64)}
-        out = [Frame("particles", P.x[:n].copy(), data)]
+            out = [particles_frame(G)]
+        else:
+            out = [particles_frame(S.P)]
         if S.gauges is not None and S.gauges.pressure:
             q = S.gauges.points(S.t)
             out.append(Frame("gauges", q, {"kind": np.full(len(q), int(Kind.GAUGE), np.int32)}))
@@ -125,6 +115,25 @@ class FluidModel:
 
     def last_good_state(self):
         return self.solver.last_good_state()
+
+
+#: the particle fields of a "particles" frame (gathered by name from a distributed solver)
+PARTICLE_FIELDS = ("x", "v", "p", "rho", "kind", "gid")
+
+
+def particles_frame(src) -> Frame:
+    """The "particles" frame of every scene with a fluid (velocity, pressure, density, kind,
+    gid at the positions): ``src`` is a serial Particles (its local rows; pressure up to date)
+    or the dict of PARTICLE_FIELDS a distributed solver's gather_fields gives."""
+    if isinstance(src, dict):
+        x, v, p, rho, kind, gid = (src[k] for k in PARTICLE_FIELDS)
+    else:
+        n = src.n_local
+        x, v, p, rho, kind, gid = (getattr(src, k)[:n] for k in PARTICLE_FIELDS)
+    data = {"velocity": np.array(v, copy=True), "pressure": np.array(p, copy=True),
+            "density": np.array(rho, copy=True), "kind": np.asarray(kind).astype(np.int32),
+            "gid": np.asarray(gid).astype(np.int64)}
+    return Frame("particles", np.array(x, copy=True), data)
 
 
 def _distribute(solver, comm):
@@ -165,7 +174,3 @@ def new_particles(fluid_pts: np.ndarray, wall_pts: np.ndarray, xsph: bool = Fals
         P.group[nf:nf + nw] = wall_groups
     P.gid[: nf + nw] = np.arange(nf + nw)
     return P
-
-
-def sqrt_gh(g: float, H: float) -> float:
-    return math.sqrt(g * H)

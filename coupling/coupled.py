@@ -269,7 +269,10 @@ class Coupled:
     method, decomposition); ``self.fluid_solver`` is then that twin. ``decompose=False``
     replicates the whole fluid on every fluid rank (each computes the contact of a block of
     rows); None takes the class default ``Coupled.decompose_default`` (True). Scene code that reads the whole fluid uses :meth:`gathered_fluid`,
-    :attr:`n_particles`, :meth:`energies` (global on every fluid rank).
+    :attr:`n_particles`, :meth:`energies` (global on every fluid rank). Under mpiexec the
+    structure moves on the structure rank only (``self.S`` is None elsewhere, and
+    ``self.structure`` there stays as built): scene code reads it through
+    :meth:`structure_values` (collective over every rank) or :meth:`interface_positions`.
     """
 
     #: decompose the fluid over several fluid ranks unless a scene says otherwise
@@ -366,6 +369,16 @@ class Coupled:
             self.ps.write_data("Velocity", v)
             t2 = time.perf_counter()
             self.ps.advance(dt)
+            if self.F is None:
+                # the structure on its own rank takes this window's forces now, not at the
+                # start of the next window: every rank leaves step() with the window's
+                # exchanges done, so a collective between two windows (structure_values, the
+                # runner's) matches on every rank, and a fluid failure in this window stops
+                # the structure in this window
+                self.ps.read_data("Force")
+                if self.ps.partner_failed:
+                    raise ContactStabilityError("coupling: the fluid ranks stopped (their message is in the "
+                                                "summary and on their stderr); the structure stops with them")
             t3 = time.perf_counter()
             self.wall["structure"] += t2 - t1
             self.wall["exchange"] += t3 - t2
@@ -491,14 +504,17 @@ class Coupled:
         tot = sum(w.values())
         return (w["contact"] + w["exchange"]) / tot if tot > 0 else 0.0
 
-    def energies(self) -> dict:
+    def energies(self, structure: dict | None = None) -> dict:
         """Mechanical energies [J] (per unit width in 2D) of this process's sides (the fluid's
         over every fluid rank, collective over them when decomposed):
         fluid kinetic sum m v^2 / 2, gravity sum m g y (y: the 'up' axis), internal sum m e(rho)
         with e = int_rho0^rho p / rho'^2 drho' of the EOS (fluid_internal_energy); structure
         kinetic and strain energy of its last step (structure energy account) and gravity
-        -sum m_a g . x_a. 'total' sums them; the contact springs' energy is not in it (it is
-        held only while particles are inside the contact layer)."""
+        -sum m_a g . x_a (structure_energies). 'total' sums them; the contact springs' energy is
+        not in it (it is held only while particles are inside the contact layer).
+        ``structure``: on a process without the structure (a fluid rank under mpiexec), the
+        structure's part as the structure rank computed it (structure_values()["energies"]),
+        so that every side is in the result as in one process."""
         out = {}
         if self.F is not None:
             S = self.fluid_solver
@@ -513,16 +529,39 @@ class Coupled:
                 e = self.tr.fluid_gather(e).sum(axis=0).tolist()
             out["fluid_kinetic"], out["fluid_gravity"], out["fluid_internal"] = e
         if self.S is not None:
-            s = self.structure
-            ke = ie = 0.0
-            if getattr(s.energy, "E0", None) is not None:
-                _, ke, ie = s.energy.last[:3]
-            mn = s.m_nodal.reshape(-1, s.ndn)[:, :s.dim]
-            out["structure_kinetic"] = float(ke)
-            out["structure_internal"] = float(ie)
-            out["structure_gravity"] = float(-np.sum(mn * s.x * np.asarray(s.gravity)[:s.dim]))
+            out.update(self.structure_energies())
+        elif structure is not None:
+            out.update({k: float(structure[k]) for k in ("structure_kinetic", "structure_internal",
+                                                         "structure_gravity")})
         out["total"] = float(sum(out.values()))
         return out
+
+    def structure_energies(self) -> dict:
+        """The structure's kinetic and strain energy of its last step and its gravity energy
+        [J] (energies()); {} on a process without the structure."""
+        if self.S is None:
+            return {}
+        s = self.structure
+        ke = ie = 0.0
+        if getattr(s.energy, "E0", None) is not None:
+            _, ke, ie = s.energy.last[:3]
+        mn = s.m_nodal.reshape(-1, s.ndn)[:, :s.dim]
+        return {"structure_kinetic": float(ke), "structure_internal": float(ie),
+                "structure_gravity": float(-np.sum(mn * s.x * np.asarray(s.gravity)[:s.dim]))}
+
+    def structure_values(self, extra=None) -> dict:
+        """What the structure knows now, on every rank (collective over every rank under
+        mpiexec, between two windows: the structure rank sends, coupling/transport.py
+        from_structure): 'energies' (structure_energies), 'substeps' (of the last window) and
+        the scene's own values ``extra(self)`` (a dict of floats, evaluated on the structure
+        rank only, where ``self.structure`` is the one that moves; on the fluid ranks it is
+        the structure as built)."""
+        vals = None
+        if self.S is not None:
+            vals = {"energies": self.structure_energies(), "substeps": int(self.S.substeps)}
+            if extra is not None:
+                vals.update({k: float(v) for k, v in extra(self).items()})
+        return self.tr.from_structure(vals)
 
     def net_force_error(self) -> float:
         """|sum of particle contact forces + sum of nodal reactions| / sum |F| of the last

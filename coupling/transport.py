@@ -1,6 +1,6 @@
 """Transports of the coupling data: in-memory (one process) and mpi4py (process groups).
 
-Both offer the same four operations, called in the same order by both sides of the explicit
+Both offer the same operations, called in the same order by both sides of the explicit
 staggered scheme (coupling/coupled.py), so the MPI collectives always match:
 
 - ``min_dt(dt_local) -> dt``: the agreed time step, min over every rank;
@@ -13,7 +13,9 @@ staggered scheme (coupling/coupled.py), so the MPI collectives always match:
 - ``fluid_sum(arr)``: in-place sum over the fluid ranks (particle contact accelerations of a
   fluid replicated on several ranks, each rank computing the contact of its block of rows);
 - ``fluid_gather(vec) -> (n_fluid, len)``: a small vector of every fluid rank, in rank order
-  (contact counters; summed in rank order, the same bits on every rank).
+  (contact counters; summed in rank order, the same bits on every rank);
+- ``from_structure(obj) -> obj``: a small picklable object of the structure rank on every rank
+  (MPI: bcast over every rank; the monitors of the structure a scene samples, Coupled.structure_values).
 
 With a decomposed fluid (``mpiexec -n N``, N >= 3: N - 1 fluid ranks, each owning a
 subdomain) the contact of each rank is that of its owned particle rows; the nodal forces are
@@ -81,14 +83,11 @@ class InMemoryTransport:
     def fluid_sum(self, arr: np.ndarray) -> None:
         return None
 
-    def fluid_min(self, value: float) -> float:
-        return value
-
     def fluid_gather(self, vec) -> np.ndarray:
         return np.asarray(vec, dtype=float).reshape(1, -1)
 
-    def barrier(self) -> None:
-        return None
+    def from_structure(self, obj):
+        return obj
 
 
 class MpiTransport:
@@ -153,11 +152,6 @@ class MpiTransport:
         if self.is_fluid and self.n_fluid > 1:
             self.fluid_comm.Allreduce(self.MPI.IN_PLACE, arr, op=self.MPI.SUM)
 
-    def fluid_min(self, value: float) -> float:
-        if self.is_fluid and self.n_fluid > 1:
-            return self.fluid_comm.allreduce(value, op=self.MPI.MIN)
-        return value
-
     def fluid_gather(self, vec) -> np.ndarray:
         """(n_fluid, len) array of every fluid rank's vec (collective over the fluid ranks)."""
         v = np.ascontiguousarray(vec, dtype=float).ravel()
@@ -167,8 +161,10 @@ class MpiTransport:
         self.fluid_comm.Allgather(v, out)
         return out
 
-    def barrier(self) -> None:
-        self.comm.Barrier()
+    def from_structure(self, obj):
+        """The structure rank's obj on every rank (collective over every rank; obj is ignored
+        on the others)."""
+        return self.comm.bcast(obj if self.is_structure else None, root=self.srank)
 
 
 def make_transport():

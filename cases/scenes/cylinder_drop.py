@@ -116,7 +116,8 @@ class CylinderDrop(Scene):
         walls = box_walls((0, 0), (W, H + 1.2 * D), dx, 2, cfg["layers"])
         P = new_particles(water, walls)
         initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2)
-        fc.domain = ((-0.5 * W, -0.5 * H, -1.0), (1.5 * W, 2.0 * H + 3.0 * D, 1.0))
+        pad = cfg["layers"] * dx   # the wall layers lie outside [0, W] x [0, ...]
+        fc.domain = ((-0.5 * W - pad, -0.5 * H - pad, -1.0), (1.5 * W + pad, 2.0 * H + 3.0 * D, 1.0))
         solver = FluidSolver(fc, P)
         R = 0.5 * (D - cfg["wall"])
         n_el = max(12, int(round(2 * math.pi * R / dx)))
@@ -157,10 +158,16 @@ class CylinderDrop(Scene):
                    "Cs_CW": float(cs_campbell_weynberg(max(pen, 0.0) / D))}
             if not self.rigid:
                 row["d_vertical"] = float(xn[top, 1] - xn[bottom, 1] - diam0)
-                row["stress_bottom"] = float(beams.stress()[0])
-                row["v_ring"] = float(c.structure.velocities()[:, 1].mean())
+                sv = model.structure_values   # from the structure's rank (it moves there only)
+                row["stress_bottom"] = sv["stress_bottom"]
+                row["v_ring"] = sv["v_ring"]
             return {"gauges.csv": row}
-        return CoupledModel(coupled, sampler, n_elements=n_el)
+
+        def structure_sampler(c):   # runs where the structure moves
+            return {"stress_bottom": float(beams.stress()[0]),
+                    "v_ring": float(c.structure.velocities()[:, 1].mean())}
+        return CoupledModel(coupled, sampler, n_elements=n_el,
+                            structure_sampler=None if self.rigid else structure_sampler)
 
     def metrics(self, model, series, cfg):
         if "gauges.csv" not in series:

@@ -94,7 +94,8 @@ class DamBreakGate(Scene):
         wall_hi = wall_hi[wall_hi[:, 1] > cfg["L_gate"] + 0.5 * dx]
         P = new_particles(water, np.vstack([walls, wall_hi]))
         initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2)
-        fc.domain = ((-0.2, -0.1, -1.0), (x_end + 0.2, 2.0 * top, 1.0))
+        pad = cfg["layers"] * dx   # the wall layers lie outside [0, x_end] x [0, top]
+        fc.domain = ((-0.2 - pad, -0.1 - pad, -1.0), (x_end + 0.2 + pad, 2.0 * top, 1.0))
         solver = FluidSolver(fc, P)
         Lb = cfg["L_gate"] - cfg["clearance"]
         ne = max(4, int(round(Lb / dx)))
@@ -120,7 +121,7 @@ class DamBreakGate(Scene):
             c = model.c
             xt = c.interface_positions()[k_tip]
             return {"gate_tip.csv": {"dx": float(xt[0] - x0[0]), "dy": float(xt[1] - x0[1])},
-                    "gauges.csv": {"substeps": float(c.S.substeps if c.S is not None else 0),
+                    "gauges.csv": {"substeps": float(model.structure_values["substeps"]),
                                    "Fx_gate": float(c.F.f_nodes[:, 0].sum())}}
         return CoupledModel(coupled, sampler, n_elements=ne)
 

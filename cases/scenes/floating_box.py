@@ -58,7 +58,7 @@ from fluid.solver import FluidSolver
 from numba import njit
 from structure import Structure, StructureMesh
 
-from ..fluid_model import fluid_config, fluid_params, new_particles
+from ..fluid_model import fluid_config, fluid_params, new_particles, particles_frame
 from ..scene import ConfigError, Frame, Param, Scene
 
 
@@ -83,17 +83,28 @@ def box_mesh(x0, y0, B, Hb, ds):
 
 
 class CoupledModel:
-    """cases Model of a Coupled run: steps the coupling, samples with ``sampler(model)``."""
+    """cases Model of a Coupled run: steps the coupling, samples with ``sampler(model)``.
+
+    Under mpiexec the structure moves on its own rank only (``coupled.S`` is None and
+    ``coupled.structure`` stays as built on the fluid ranks, where ``sampler`` runs). Each
+    sample therefore first takes the structure's values from the structure rank
+    (Coupled.structure_values, collective over every rank): ``self.structure_values`` holds
+    its 'energies', 'substeps' and the scene's ``structure_sampler(coupled)`` values (a dict of
+    floats, evaluated where the structure moves); ``self.energies()`` gives every side's
+    energies. The sampler reads the structure only through them (and the interface
+    positions, which the fluid receives every window)."""
 
     @property
     def restartable(self) -> bool:
         """One process only: the runner refuses restart_dt > 0 and --restart under mpiexec."""
         return self.c.tr.ranks == 1
 
-    def __init__(self, coupled: Coupled, sampler, n_elements: int = 0):
+    def __init__(self, coupled: Coupled, sampler, n_elements: int = 0, structure_sampler=None):
         self.c = coupled
         self.sampler = sampler
+        self.structure_sampler = structure_sampler
         self.n_elements = n_elements
+        self.structure_values: dict = {}
 
     t = property(lambda self: self.c.t)
     steps = property(lambda self: self.c.steps)
@@ -124,7 +135,13 @@ class CoupledModel:
         tw = getattr(self, "_tw", 0.0)
         return self._imp / tw if tw > 0 else self.c.F.f_nodes.copy()
 
+    def energies(self) -> dict:
+        """Coupled.energies of both sides (the structure's from the last sample's values)."""
+        return self.c.energies(self.structure_values.get("energies"))
+
     def sample(self):
+        # collective over every rank, the structure rank included (it sends)
+        self.structure_values = self.c.structure_values(self.structure_sampler)
         if self.c.F is None:
             return {}
         out = self.sampler(self)
@@ -145,9 +162,7 @@ class CoupledModel:
         P = self.c.gathered_fluid()  # every fluid rank's particles (collective over them)
         if P is None:
             return []
-        n = P.n_local
-        out = [Frame("particles", P.x[:n].copy(), {"velocity": P.v[:n].copy(), "pressure": P.p[:n].copy(),
-                                                    "kind": P.kind[:n].astype(np.int32)})]
+        out = [particles_frame(P)]   # the fields of the fluid-only scenes (cases/fluid_model.py)
         out.append(Frame("structure", self.c.interface_positions().copy(),
                          {"force": self.c.F.f_nodes.copy()}, [("line", self.c.faces)]))
         return out
@@ -249,6 +264,20 @@ class FloatingBox(Scene):
             lim = min(cfg["B"], cfg["H"]) / 4
             raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for the box and the water; "
                               f"allowed: dx <= min(B, H)/4 = {lim!r}")
+        # the box must float with water under it over the whole heave: released at d0, it
+        # swings (undamped) between the drafts d0 and 2 d - d0 about the equilibrium draft d
+        d, d0 = self.draft(cfg), self.initial_draft(cfg)
+        deepest = max(d0, 2.0 * d - d0)
+        gap = self.floor_gap(cfg)
+        if deepest > cfg["H"] - gap:
+            f = max(cfg["d0_factor"], 2.0 - cfg["d0_factor"])
+            hb_max = (cfg["H"] - gap) * 1000.0 / (cfg["rho_b"] * f)
+            raise ConfigError(
+                f"parameter 'Hb': value {cfg['Hb']!r} (with rho_b = {cfg['rho_b']!r} kg/m^3, d0_factor = "
+                f"{cfg['d0_factor']!r}) gives the draft d = rho_b Hb / 1000 = {d!r} m and a heave down to the "
+                f"draft max(d0, 2 d - d0) = {deepest!r} m, which leaves less than max(2 h, H / 10) = "
+                f"{gap!r} m of water under the box (H = {cfg['H']!r} m); allowed: Hb <= about "
+                f"{hb_max:.4g} m (the deepest draft <= H - {gap!r} m), or a smaller rho_b or a larger H")
         if 2.0 * cfg["sponge"] + 2.0 * cfg["B"] > cfg["W"]:
             raise ConfigError(f"parameter 'sponge': value {cfg['sponge']!r} leaves no free surface beside the box; "
                               f"allowed: sponge <= (W - 2 B) / 2 = {0.5 * (cfg['W'] - 2 * cfg['B'])!r}")
@@ -256,11 +285,20 @@ class FloatingBox(Scene):
     def draft(self, cfg):
         return cfg["rho_b"] * cfg["Hb"] / 1000.0
 
+    def initial_draft(self, cfg):
+        """The draft d0 at the release: d0_factor d rounded to the lattice."""
+        return max(round(cfg["d0_factor"] * self.draft(cfg) / cfg["dx"]), 0) * cfg["dx"]
+
+    @staticmethod
+    def floor_gap(cfg):
+        """The least water depth [m] under the box bottom over the heave (check): one kernel
+        support 2 h, and a tenth of the depth."""
+        return max(2.0 * cfg["h_factor"] * cfg["dx"], 0.1 * cfg["H"])
+
     def build(self, cfg):
         dx, W, H, B, Hb = cfg["dx"], cfg["W"], cfg["H"], cfg["B"], cfg["Hb"]
         fc = fluid_config(cfg, dim=2)
-        d = self.draft(cfg)
-        d0 = max(round(cfg["d0_factor"] * d / dx), 0) * dx
+        d0 = self.initial_draft(cfg)
         xb = 0.5 * (W - B)
         yb = H - d0
         water = lattice((0, 0), (W, H), dx, 2)
@@ -272,7 +310,8 @@ class FloatingBox(Scene):
         depth = np.maximum(H - P.x[:n, 1], 0.0)
         P.rho[:n] = hydrostatic_density(depth, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma)
         P.m[:n] = P.rho[:n] * dx ** 2
-        fc.domain = ((-0.5 * W, -0.5 * H, -1.0), (1.5 * W, 3.0 * H + Hb, 1.0))
+        pad = cfg["layers"] * dx   # the wall layers lie outside [0, W] x [0, ...]
+        fc.domain = ((-0.5 * W - pad, -0.5 * H - pad, -1.0), (1.5 * W + pad, 3.0 * H + Hb, 1.0))
         solver = FluidSolver(fc, P)
         Ls, rate = cfg["sponge"], cfg["sponge_rate"]
         if Ls > 0 and rate > 0:
@@ -296,7 +335,6 @@ class FloatingBox(Scene):
             n = P.n_local
             P.a[:n] -= coupled.F.a_c[:n]
             coupled.F.hook(solver)
-        self._ref = dict(xb=xb, B=B, W=W, dx=dx)
 
         def sampler(model):
             c = model.c

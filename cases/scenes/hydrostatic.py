@@ -62,10 +62,9 @@ class Hydrostatic(Scene):
             pressure=[PressureGauge("p_floor", (W / 2, 0.0, 0.0), radius=2 * fc.h)],
             level=[LevelGauge("level", (W / 2, 0.0, 0.0), (0, 1, 0), 1.5 * H)],
             kernel_id=KERNELS[fc.kernel], h=fc.h, dim=2)
-        fc.domain = ((-1.0 * W, -1.0 * H, -1.0), (2.0 * W, 3.0 * H, 1.0))
-        model = FluidModel(FluidSolver(fc, P, gauges=gauges))
-        model.max_speed = 0.0
-        return HydroModel(model.solver)
+        pad = cfg["layers"] * dx   # the wall layers lie outside [0, W] x [0, ...]
+        fc.domain = ((-1.0 * W - pad, -1.0 * H - pad, -1.0), (2.0 * W + pad, 3.0 * H, 1.0))
+        return HydroModel(FluidSolver(fc, P, gauges=gauges))
 
     def metrics(self, model, series, cfg):
         g = model.solver.cfg.g

@@ -105,6 +105,9 @@ class PlateHydrostatic(Scene):
         if cfg["dx"] > lim:
             raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for the water column; "
                               f"allowed: dx <= min(L, Hw)/4 = {lim!r}")
+        if cfg["n_elements"] % 2:
+            raise ConfigError(f"parameter 'n_elements': value {cfg['n_elements']!r} puts no node at mid-span "
+                              f"(the deflection metric is the mid-span one); allowed: an even number in [2, 400]")
 
     def build(self, cfg):
         dx, L, Hw = cfg["dx"], cfg["L"], cfg["Hw"]
@@ -118,7 +121,8 @@ class PlateHydrostatic(Scene):
         initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2)
         if cfg["v_water"] > 0:
             P.v[:P.n_local][P.kind[:P.n_local] == 0, 1] = -cfg["v_water"]
-        fc.domain = ((-0.5 * L, -0.5 * Hw, -1.0), (1.5 * L, 2.0 * Hw, 1.0))
+        pad = lay * dx   # the wall layers lie outside [0, L] x [0, ...]
+        fc.domain = ((-0.5 * L - pad, -0.5 * Hw - pad, -1.0), (1.5 * L + pad, 2.0 * Hw, 1.0))
         solver = FluidSolver(fc, P)
         ne = cfg["n_elements"]
         base = StructureMesh.line(ne, L)
@@ -148,7 +152,7 @@ class PlateHydrostatic(Scene):
         coupled = Coupled(solver, s, "wet", transport=make_transport(),
                           contact=ContactConfig(damping=cfg["contact_damping"], speed=cfg["v_water"]),
                           subcycle=cfg["subcycle"], dt_max=dt_max)
-        mid = ne // 2
+        mid = ne // 2   # the mid-span node (check: ne is even)
         k_mid = int(np.searchsorted(coupled.nodes, mid))
         plate_k = np.searchsorted(coupled.nodes, np.arange(ne + 1))
         sides = {w: np.searchsorted(coupled.nodes, mesh.node_sets[f"{w}_wall"]) for w in ("left", "right")} \
@@ -159,13 +163,13 @@ class PlateHydrostatic(Scene):
             g = {"w_mid": float(c.interface_positions()[k_mid, 1]),
                  "load": float(-c.F.f_nodes[plate_k, 1].sum()),
                  "load_mean": float(-model.mean_force()[plate_k, 1].sum()),
-                 "substeps": float(c.S.substeps if c.S is not None else 0)}
+                 "substeps": float(model.structure_values["substeps"])}   # from the structure's rank
             if sides:
                 f = model.mean_force()
                 g["load_left"] = float(-f[sides["left"], 0].sum())    # pushes the wall outward: -x
                 g["load_right"] = float(f[sides["right"], 0].sum())
                 g["x_right"] = float(c.interface_positions()[sides["right"][0], 0])
-            return {"gauges.csv": g, "energy.csv": c.energies()}
+            return {"gauges.csv": g, "energy.csv": model.energies()}   # both sides, also under mpiexec
         return CoupledModel(coupled, sampler, n_elements=ne)
 
     def metrics(self, model, series, cfg):

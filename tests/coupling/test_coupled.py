@@ -1,6 +1,5 @@
 """Coupled driver tests: conservation at the interface, sub-cycling convergence, the
 in-memory and MPI transports giving the same trajectories, the participant call order."""
-import math
 import os
 import subprocess
 import sys

@@ -1,0 +1,85 @@
+"""Coupled scenes under ``mpiexec -n 2`` (rank 0: the fluid, rank 1: the structure) sample the
+structure that moves: every value a scene samples or reports from the structure (the ring's
+bottom stress and speed, the sub-steps, the structure's energies) comes from the structure rank
+(coupling/coupled.py Coupled.structure_values), so the CSV series and the metrics equal the
+one-process run's (only the wall-clock share of the coupling differs)."""
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+MPIEXEC = os.path.join(ROOT, ".venv", "bin", "mpiexec")
+
+#: scene, its small set-up (a few steps, a sample every step)
+CASES = {
+    "cylinder-drop": ["--dx", "0.0375", "--set", "max_steps=40"],   # the water loads the ring from step ~36
+    "plate-hydrostatic": ["--dx", "0.1", "--set", "Hw=1.0", "--set", "n_elements=6", "--set", "max_steps=12"],
+    "dam-break-gate": ["--dx", "0.0125", "--set", "max_steps=12"],
+}
+TIMING = {"coupling_share"}   # wall-clock shares: not comparable between runs
+
+
+def read_csv(path):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def run_scene(tmp, name, n):
+    out = tmp / f"{name}.n{n}"
+    env = dict(os.environ, PYTHONPATH=ROOT, NUMBA_NUM_THREADS="1", OMP_WAIT_POLICY="PASSIVE")
+    cmd = [sys.executable, "-m", "cases", "run", name, *CASES[name], "--set", "sample_dt=0",
+           "--set", "output_dt=0", "--set", "progress_s=0", "--out", str(out)]
+    if n > 1:
+        cmd = [MPIEXEC, "-n", str(n)] + cmd
+    r = subprocess.run(cmd, env=env, cwd=ROOT, timeout=120, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    series = {p: read_csv(out / p) for p in sorted(os.listdir(out)) if p.endswith(".csv")}
+    return json.loads((out / "summary.json").read_text()), series
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    if not os.path.exists(MPIEXEC):
+        pytest.skip("no mpiexec")
+    tmp = tmp_path_factory.mktemp("mpi_scenes")
+    return {name: {n: run_scene(tmp, name, n) for n in (1, 2)} for name in CASES}
+
+
+def assert_same(a, b, what):
+    assert np.allclose(a, b, rtol=1e-10, atol=1e-300), f"{what}: serial {a} vs -n 2 {b}"
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_mpi_two_ranks_sample_the_moving_structure(runs, name):
+    (s1, c1), (s2, c2) = runs[name][1], runs[name][2]
+    assert s1["status"] == s2["status"] == "completed"
+    assert s2["ranks"] == 2 and s2["steps"] == s1["steps"] == int(CASES[name][-1].split("=")[1])
+    assert sorted(c1) == sorted(c2)
+    for fname in c1:
+        assert sorted(c1[fname]) == sorted(c2[fname]), f"{fname}: columns differ"
+        for col in c1[fname]:
+            if col not in TIMING:
+                assert_same(c1[fname][col], c2[fname][col], f"{fname}:{col}")
+    m1, m2 = s1["metrics"], s2["metrics"]
+    assert sorted(m1) == sorted(m2)
+    for k in m1:
+        if k not in TIMING:
+            assert_same(m1[k], m2[k], f"metric {k}")
+    # the structure-derived samples moved away from the built (initial) state
+    g = c2["gauges.csv"]
+    if name == "cylinder-drop":
+        assert m2["stress_bottom_max"] > 1e6          # 0 when rank 0 read its unmoved ring
+        assert np.ptp(g["v_ring"]) > 0
+    else:
+        assert m2["substeps"] >= 1 and g["substeps"][0] == 0
+    if name == "plate-hydrostatic":
+        e = c2["energy.csv"]
+        assert {"structure_kinetic", "structure_internal", "structure_gravity"} <= set(e)
+        assert np.max(e["structure_internal"]) > 0
