@@ -12,8 +12,13 @@ Sketch (2D, y up; 3D adds a width in z):
 
 The column starts hydrostatic at rest against the left wall (Martin & Moyce 1952, Phil. Trans.
 R. Soc. A 244; their a = 2.25 in = 0.05715 m). ``front.csv`` records x_front(t): the largest x of
-the fluid particles within two spacings of the floor. Metric: front position at the
-dimensionless times T = t sqrt(2 g / a) = 1, 2, 3 in units of a (Z = x_front / a).
+the fluid particles within two spacings of the floor. Metrics: front position at the
+dimensionless times T = t sqrt(2 g / a) = 1, 2, 3 in units of a (Z = x_front / a), and
+``front_error_rel``, the largest |Z - Z_MM| / Z_MM at those times against Martin & Moyce's
+measurements for n^2 = 2, a = 2.25 in (their figure, as digitised in Koshizuka & Oka 1996,
+Nucl. Sci. Eng. 123; linear between the points of MM_T, MM_Z). The experiment's front starts
+late (the time to lift the retaining membrane), so a simulation leads it by a few per cent at
+T = 1-2.
 """
 from __future__ import annotations
 
@@ -29,6 +34,11 @@ from fluid.solver import FluidSolver
 
 from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
 from ..scene import ConfigError, Param, Scene
+
+
+#: Martin & Moyce 1952, n^2 = 2, a = 2.25 in: T = t sqrt(2 g/a) and Z = x_front/a
+MM_T = np.array([0.832, 1.219, 1.997, 2.547, 3.345, 4.034])
+MM_Z = np.array([1.217, 1.474, 2.292, 2.995, 4.134, 4.944])
 
 
 class DamBreak(Scene):
@@ -81,9 +91,15 @@ class DamBreak(Scene):
         a, g = cfg["a"], model.solver.cfg.g
         T = fr["t"] * math.sqrt(2 * g / a)
         out = {"front_final_Z": float(fr["x_front"][-1] / a)}
+        errs = []
         for Tk in (1.0, 2.0, 3.0):
             if T[-1] >= Tk:
-                out[f"front_Z_at_T{int(Tk)}"] = float(np.interp(Tk, T, fr["x_front"]) / a)
+                Z = float(np.interp(Tk, T, fr["x_front"]) / a)
+                out[f"front_Z_at_T{int(Tk)}"] = Z
+                Z_mm = float(np.interp(Tk, MM_T, MM_Z))
+                errs.append(abs(Z - Z_mm) / Z_mm)
+        if errs:
+            out["front_error_rel"] = max(errs)
         return out
 
 

@@ -202,6 +202,7 @@ def test_save_npz_fsyncs(tmp_path, monkeypatch):
 def test_restart_elsewhere_lists_only_existing_frames(base, tmp_path):
     out, _ = base
     run(get("hydrostatic"), {"t_end": "0.06"}, tmp_path, restart=out / "restart.npz", quiet=True)
+    assert (tmp_path / "particles.pvd").exists()  # output_dt > 0: frames are written here too
     for name in ("particles.pvd", "gauges.pvd"):
         if not (tmp_path / name).exists():
             continue

@@ -87,6 +87,9 @@ def test_floating_box_heave_period(floating_box_coarse):
     assert m["heave_fit_rms_rel"] < 0.1          # the damped-oscillator fit describes the heave
     assert m["heave_period_error_rel"] < 0.10
     assert 0.05 < m["heave_zeta"] < 0.6          # radiation damping of a wide box, not a stuck body
+    # the draft target (2 %) is the strict xfail below; this bound catches a broken buoyancy
+    # (measured 0.125 at this spacing, an offset of about dx/4)
+    assert m["draft_error_rel"] < 0.15
 
 
 @pytest.mark.xfail(strict=True, reason="the box floats too deep at this spacing (12.5 % at dx = 0.025; 5.9 / "
@@ -141,6 +144,9 @@ def test_rigid_entry_at_30_m_s_stays_bounded(tmp_path):
     assert m["max_penetration_hc"] < 0.5
     assert m["s_D_end"] > 0.09
     assert np.isfinite(m["Cs_mean"]) and 0.5 < m["Cs_mean"] < 20.0
+    # against the Campbell-Weynberg fit over the window: measured 0.454 (Cs_mean 4.26 against
+    # 2.93) at this coarse spacing; a bound that catches a broken contact force, not a target
+    assert m["slamming_cw_error_rel"] < 0.6
 
 
 def read_csv(path):

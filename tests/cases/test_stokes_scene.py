@@ -63,22 +63,23 @@ def test_drift_and_unwrap_on_the_analytic_orbit():
 
 def test_short_coarse_wave_keeps_its_height(tmp_path):
     """stokes-73.5 at H/dx = 5.3 (dx = 0.75 m, 1078 particles) from the developed start, two
-    periods: every gauge's mean wave height within 15 % of H, period within 3 %, the tracers'
-    vertical velocity within 20 % (RMS over a sigma, against the Eulerian w at the tracer).
-    Measured: height 0.3-9.1 %, period < 1 %, w 7.9 %, mean level change 0.1 % of the depth.
-    Longer runs at finer spacing belong to `python -m cases report stokes-73.5`."""
+    periods. Measured (this code): height 1.6 %, period 0.6 %, crest 2.5 %, trough 1.1 %,
+    w against the second-order Lagrangian w 2.8 % and against the Eulerian w at the tracer
+    3.1 %, deep pressure 9.6 %, mean level change 0.4 % of the depth; the bounds are about
+    three times these. Two periods are too short for the drift (NaN: no two full Lagrangian
+    periods in the window) and for the decay (a slope through 6 noisy heights). Longer runs at
+    finer spacing belong to `python -m cases report stokes-73.5`."""
     T = math.sqrt(2 * math.pi * 73.5 / 9.81)
     s = run(get("stokes-73.5-developed"),
             {"dx": 0.75, "t_end": 2.0 * T, "output_dt": 0.0, "progress_s": 0.0}, tmp_path, quiet=True)
     m = s["metrics"]
     assert s["status"] == "completed"
-    assert m["height_error_rel"] < 0.15, m
-    assert m["period_error_rel"] < 0.03, m
-    assert m["w_tracer_rms_euler_rel"] < 0.2, m
-    assert m["mass_error_rel"] < 0.01, m
-    for name in ("height_error_rel", "period_error_rel", "crest_error_rel", "trough_error_rel",
-                 "w_tracer_rms_rel", "height_decay_rel", "drift_error_rel", "mass_error_rel",
-                 "p_deep_error_rel"):
+    bounds = {"height_error_rel": 0.05, "period_error_rel": 0.02, "crest_error_rel": 0.075,
+              "trough_error_rel": 0.04, "w_tracer_rms_rel": 0.09, "w_tracer_rms_euler_rel": 0.1,
+              "p_deep_error_rel": 0.3, "mass_error_rel": 0.0125}
+    for name, bound in bounds.items():
+        assert m[name] < bound, (name, m[name])
+    for name in ("height_decay_rel", "drift_error_rel"):
         assert name in m
     assert (tmp_path / "tracers.csv").exists() and (tmp_path / "gauges.csv").exists()
 
