@@ -5,7 +5,8 @@ migration; bit for bit, with the interior rows computed while the halo messages 
 empty ranks change nothing; count and mass conserved under migration through periodic faces; lists and halo
 copies right at subdomain corners (brute force); rebalancing triggers and changes nothing;
 restart on another rank count; a failing rank ends the run within seconds with its message;
-``mpiexec -n 2 python -m cases run dam-break`` agrees with the serial run.
+``mpiexec -n 2 python -m cases run dam-break`` agrees with the serial run, and so does a wave
+scene (moving floor, periodic axis cut between ranks) on 2 and 3 ranks.
 """
 import json
 import os
@@ -212,3 +213,26 @@ def test_gauges_across_ranks_match_serial(tmp_path):
     gs = np.loadtxt(tmp_path / "ser" / "gauges.csv", delimiter=",", skiprows=1)
     assert gp.shape == gs.shape and gs.shape[0] >= 5
     assert np.allclose(gp, gs, rtol=1e-10, atol=1e-9)
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_wave_scene_on_several_ranks_matches_serial(tmp_path, ranks):
+    """stokes-73.5 from the developed start: a moving floor (prescribed wall motion), a
+    periodic axis cut between ranks, level gauges at the periodic face, tracers. Symmetric
+    sums on every side: the same series to round-off."""
+    sets = ["--set", "dx=0.75", "--set", "t_end=3.5", "--set", "output_dt=0", "--set", "sample_dt=0.5",
+            "--quiet"]
+    mpirun(ranks, "-m", "cases", "run", "stokes-73.5-developed", "--out", tmp_path / "par", *sets,
+           timeout=150)
+    s = subprocess.run([sys.executable, "-m", "cases", "run", "stokes-73.5-developed", "--out",
+                        tmp_path / "ser", *sets], cwd=ROOT, env=env(), capture_output=True, text=True,
+                       timeout=150)
+    assert s.returncode == 0, s.stderr
+    sp = json.loads((tmp_path / "par" / "summary.json").read_text())
+    ss = json.loads((tmp_path / "ser" / "summary.json").read_text())
+    assert sp["ranks"] == ranks and sp["steps"] == ss["steps"] and sp["particles"] == ss["particles"]
+    for name in ("gauges.csv", "tracers.csv"):
+        p = np.loadtxt(tmp_path / "par" / name, delimiter=",", skiprows=1)
+        q = np.loadtxt(tmp_path / "ser" / name, delimiter=",", skiprows=1)
+        assert p.shape == q.shape and p.shape[0] >= 7
+        assert np.allclose(p, q, rtol=1e-9, atol=1e-9), name
