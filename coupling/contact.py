@@ -30,9 +30,27 @@ Faces: 2D segments (a, b) with normal n = (t_y, -t_x) / |t|, t = b - a (the stru
 right-hand normal, pointing out of the structure, i.e. to the wet side); 3D triangles (a, b,
 c) with n = (b - a) x (c - a) / |.|. A particle is in contact with a face when its
 projection falls inside it (2D: 0 <= s < 1, half-open so that a particle over a shared node
-counts once; 3D: all barycentric coordinates >= 0) and -depth < d < h_c. One-sided faces
-push along +n only; two-sided faces (a flooded cabin's walls) push to the particle's side,
-sign(d) n, with |d| in place of d.
+counts once; 3D: all barycentric coordinates >= -1e-10, see below) and -depth < d < h_c.
+One-sided faces push along +n only; two-sided faces (a flooded cabin's walls) push to the
+particle's side, sign(d) n, with |d| in place of d.
+
+Shared edges and vertices in 3D (the analogue of the half-open 2D interval): a projection on
+an edge or a node lies in every triangle around it, so each candidate face gets a support,
+the nodes whose barycentric coordinate exceeds the tolerance 1e-10 (3: inside, 2: on an
+edge, 1: at a vertex), and a candidate is dropped when another candidate of the same plane
+(push directions within ~0.1 deg) has a support containing it that is larger, or equal with
+a smaller face id. A particle over a node, an edge or the inside of a flat (or smooth, at
+the tie) surface is thus held by exactly one face with the same force, and the force is
+continuous as it slides across an edge; round-off at the tolerance cannot count it twice
+(the face that sees it inside wins over the one that sees it on the edge) nor drop it
+(the closed, tolerant test). Faces at an angle (a concave crease) are not merged: in their
+overlap both push, as in 2D.
+
+Limitation (3D): there are no vertex / edge regions as in 2D (below). A particle above a
+convex edge or corner, in the wedge between the normals of the faces that meet there,
+projects outside all of them and feels no contact, so it can slip round a convex edge of a
+body (and the force drops to 0 when it leaves a face over a convex edge). Concave creases
+of smooth curved meshes give both faces' push in their (thin) overlap wedge.
 
 Tied contact (paper section 2.2, "virtual spring elements"): particles within ``tie_dist``
 of a face at t = 0 keep their face coordinate s0 and offset d0 and are pulled to the point
@@ -106,6 +124,28 @@ class ContactConfig:
     cfl: float = 0.5                 #: safety factor of the contact time-step bound [-]
     tie_dist: float = 0.0            #: tied contact: particles this close at t = 0 are tied [m]; 0: off
     end_thickness: float | None = None  #: contact thickness beyond a free end, along the face [m]; default thickness (round end)
+
+
+def _check_config(cfg: ContactConfig) -> None:
+    """Each field of cfg on its own (ValueError naming the field, its value and the allowed
+    range); the end thickness against the thickness is checked once the default is known."""
+    def bad(name, allowed):
+        raise ValueError(f"contact: field {name!r} = {getattr(cfg, name)!r}; allowed: {allowed}")
+
+    def num(name):
+        val = getattr(cfg, name)
+        try:
+            return float(val)
+        except (TypeError, ValueError):
+            return math.nan
+    for name in ("thickness", "omega", "depth", "end_thickness"):      # None: the scene default
+        if getattr(cfg, name) is not None and not (math.isfinite(num(name)) and num(name) > 0):
+            bad(name, "None or a finite number > 0 [m]" if name != "omega" else "None or a finite number > 0 [1/s]")
+    for name, unit in (("speed", "m/s"), ("damping", "-"), ("tie_dist", "m")):
+        if not (math.isfinite(num(name)) and num(name) >= 0):
+            bad(name, f"a finite number >= 0 [{unit}]")
+    if not 0 < num("cfl") <= 1:
+        bad("cfl", "(0, 1]")
 
 
 # ----------------------------------------------------------------------------- face grid
@@ -409,15 +449,37 @@ def _vertex_2d(i, f, a, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2,
         stats[1] = (hce - r) / hce
 
 
+BARY_TOL = 1e-10   #: |w| below this (relative) is on the edge / vertex (3D ownership, module docstring)
+SAME_PLANE = 1.0 - 1e-6   #: u_f . u_g above this: faces f, g are one surface at a tie (3D ownership)
+
+
 @njit(cache=True)
 def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, zeta_w,
                lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, k_nodes):
     """Penalty node-to-triangle contact; as penalty_2d with barycentric weights. The force is
-    along n and p - q is along n, so force and moment are conserved without a couple."""
+    along n and p - q is along n, so force and moment are conserved without a couple.
+
+    Ownership of shared edges and vertices (module docstring): every face whose closed
+    triangle (w >= -BARY_TOL) holds the projection and whose gap is in contact is a candidate;
+    its support is the set of its nodes with w > BARY_TOL (3 inside, 2 on an edge, 1 at a
+    vertex). A candidate g is dropped when another candidate f of the same plane (u_f . u_g >
+    SAME_PLANE) has a support containing g's, larger, or equal and f < g. So a particle over an
+    edge or a node of a flat surface is held by exactly one face, and round-off at the
+    tolerance cannot count it twice (the face that sees it inside wins)."""
     ncont = 0
     dmax = 0.0
     behind = 0
     fsum = 0.0
+    maxc = 0
+    for c in range(ncell[0] * ncell[1] * ncell[2]):
+        maxc = max(maxc, start[c + 1] - start[c])
+    cf = np.empty(maxc, np.int64)          # candidates of one particle: face,
+    cw = np.empty((maxc, 3))               # barycentric weights,
+    cu = np.empty((maxc, 3))               # push direction sgn n,
+    cd = np.empty(maxc)                    # gap,
+    cs = np.empty((maxc, 3), np.int64)     # support (node ids, -1: not in it),
+    cn = np.empty(maxc, np.int64)          # support size,
+    cb = np.empty(maxc, np.bool_)          # behind a one-sided face
     for i in range(r0, r1):
         if kind[i] != FLUID:
             continue
@@ -427,6 +489,7 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
         if cx < 0 or cy < 0 or cz < 0 or cx >= ncell[0] or cy >= ncell[1] or cz >= ncell[2]:
             continue
         c = (cz * ncell[1] + cy) * ncell[0] + cx
+        nc = 0
         for e in range(start[c], start[c + 1]):
             f = items[e]
             ia = faces[f, 0]
@@ -459,23 +522,66 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             wb = (d22 * r1_ - d12 * r2_) / den
             wc = (d11 * r2_ - d12 * r1_) / den
             wa = 1.0 - wb - wc
-            if wa < 0.0 or wb < 0.0 or wc < 0.0:
+            if wa < -BARY_TOL or wb < -BARY_TOL or wc < -BARY_TOL:
                 continue
             sgn, d, touching, behind_face = _signed_gap(d, two_sided[f], hc, depth)
             if not touching:
                 continue
-            if behind_face:
+            cf[nc] = f
+            cw[nc, 0] = wa
+            cw[nc, 1] = wb
+            cw[nc, 2] = wc
+            cu[nc, 0] = sgn * nx
+            cu[nc, 1] = sgn * ny
+            cu[nc, 2] = sgn * nz
+            cd[nc] = d
+            cb[nc] = behind_face
+            ns = 0
+            for k in range(3):
+                if cw[nc, k] > BARY_TOL:
+                    cs[nc, k] = faces[f, k]
+                    ns += 1
+                else:
+                    cs[nc, k] = -1
+            cn[nc] = ns
+            nc += 1
+        for j in range(nc):
+            g = cf[j]
+            dropped = False
+            if nc > 1:
+                for o in range(nc):
+                    if o == j or cn[o] < cn[j] or (cn[o] == cn[j] and cf[o] > g):
+                        continue
+                    if cu[o, 0] * cu[j, 0] + cu[o, 1] * cu[j, 1] + cu[o, 2] * cu[j, 2] <= SAME_PLANE:
+                        continue
+                    sub = True
+                    for k in range(3):
+                        nd = cs[j, k]
+                        if nd >= 0 and nd != cs[o, 0] and nd != cs[o, 1] and nd != cs[o, 2]:
+                            sub = False
+                    if sub:
+                        dropped = True
+                        break
+            if dropped:
+                continue
+            ia = faces[g, 0]
+            ib = faces[g, 1]
+            ic = faces[g, 2]
+            wa = cw[j, 0]
+            wb = cw[j, 1]
+            wc = cw[j, 2]
+            if cb[j]:
                 behind += 1
-            delta = hc - d
+            delta = hc - cd[j]
             vr = 0.0
             for k in range(3):
-                vr += (v[i, k] - (wa * vn[ia, k] + wb * vn[ib, k] + wc * vn[ic, k])) * sgn * (nx, ny, nz)[k]
+                vr += (v[i, k] - (wa * vn[ia, k] + wb * vn[ib, k] + wc * vn[ic, k])) * cu[j, k]
             acc = w2 * delta - zeta_w * vr
             if acc <= 0.0:
                 continue
             F = m[i] * acc
             for k in range(3):
-                uk = sgn * (nx, ny, nz)[k]
+                uk = cu[j, k]
                 a_out[i, k] += acc * uk
                 f_nodes[ia, k] -= wa * F * uk
                 f_nodes[ib, k] -= wb * F * uk
@@ -483,7 +589,7 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             kk = m[i] * w2
             for k in range(3):
                 for l in range(3):
-                    ukl = kk * (nx, ny, nz)[k] * (nx, ny, nz)[l]
+                    ukl = kk * cu[j, k] * cu[j, l]
                     k_nodes[ia, 3 * k + l] += wa * ukl
                     k_nodes[ib, 3 * k + l] += wb * ukl
                     k_nodes[ic, 3 * k + l] += wc * ukl
@@ -738,16 +844,21 @@ class Contact:
         nf = len(self.faces)
         self.two_sided = np.zeros(nf, dtype=np.bool_) if two_sided is None else \
             np.ascontiguousarray(np.broadcast_to(np.asarray(two_sided, dtype=np.bool_), (nf,)))
+        _check_config(cfg)
         self.hc = 0.5 * dx if cfg.thickness is None else float(cfg.thickness)
+        if not (math.isfinite(self.hc) and self.hc > 0):
+            raise ValueError(f"contact: default thickness 0.5 dx = {self.hc!r} m (dx {dx!r} m); allowed: a finite "
+                             f"number > 0 (set field 'thickness')")
         self.omega = max(c0 / h, 2.0 * cfg.speed / self.hc) if cfg.omega is None else float(cfg.omega)
+        if not (math.isfinite(self.omega) and self.omega > 0):
+            raise ValueError(f"contact: default omega max(c0 / h, 2 speed / thickness) = {self.omega!r} 1/s (c0 "
+                             f"{c0!r} m/s, h {h!r} m); allowed: a finite number > 0 (set field 'omega')")
         self.depth = self.hc if cfg.depth is None else float(cfg.depth)
+        if cfg.end_thickness is not None and not float(cfg.end_thickness) <= self.hc:
+            raise ValueError(f"contact: field 'end_thickness' = {cfg.end_thickness!r} m; allowed: "
+                             f"(0, thickness {self.hc!r} m]")
         # a flat free end: the faces stand for a plate of half-thickness hc - end_thickness
         self.end_e = 0.0 if cfg.end_thickness is None else self.hc - float(cfg.end_thickness)
-        if not 0.0 <= self.end_e < self.hc:
-            raise ValueError(f"contact: end_thickness {cfg.end_thickness!r} m must be in (0, thickness {self.hc!r} m]")
-        if not (self.hc > 0 and self.omega > 0 and self.depth > 0 and cfg.damping >= 0 and 0 < cfg.cfl <= 1):
-            raise ValueError(f"contact: thickness {self.hc!r} m, omega {self.omega!r} 1/s, depth {self.depth!r} m "
-                             f"must be > 0, damping {cfg.damping!r} >= 0, cfl {cfg.cfl!r} in (0, 1]")
         self.w2 = self.omega ** 2
         self.zeta_w = 2.0 * cfg.damping * self.omega
         n_nodes = int(self.faces.max()) + 1 if nf else 0
