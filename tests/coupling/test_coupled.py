@@ -54,9 +54,11 @@ def test_subcycling_converges_to_no_subcycling():
         assert mk.c.S.substeps in (k, k + 1)
         errs.append(abs(wk - w1))
     print("sub-cycling |w(k) - w(1)| / |w(1)|:", [e / abs(w1) for e in errs], "w1", w1)
-    assert abs(w1) > 1e-6 * 0 + 1e-7           # the plate has moved
-    assert errs[1] < 0.5 * errs[0]            # converging (first order: 4x)
-    assert errs[1] < 0.05 * abs(w1)
+    # the plate has moved a good part of its static deflection (-6.86e-5 m; measured w1 -3.1e-5)
+    assert abs(w1) > 0.1 * 6.86e-5
+    # converging at least at first order (4 x fewer sub-steps: 4 x smaller; measured 13.8 x)
+    assert errs[1] < 0.25 * errs[0]
+    assert errs[1] < 0.005 * abs(w1)           # measured 0.0013
 
 
 def run_traj(tmp_path, n, steps=40, *extra):
