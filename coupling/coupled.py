@@ -510,7 +510,7 @@ class Coupled:
         fluid kinetic sum m v^2 / 2, gravity sum m g y (y: the 'up' axis), internal sum m e(rho)
         with e = int_rho0^rho p / rho'^2 drho' of the EOS (fluid_internal_energy); structure
         kinetic and strain energy of its last step (structure energy account) and gravity
-        -sum m_a g . x_a (structure_energies). 'total' sums them; the contact springs' energy is
+        (Structure.gravity_energy: nodes and rigid bodies as the gravity is applied). 'total' sums them; the contact springs' energy is
         not in it (it is held only while particles are inside the contact layer).
         ``structure``: on a process without the structure (a fluid rank under mpiexec), the
         structure's part as the structure rank computed it (structure_values()["energies"]),
@@ -545,9 +545,8 @@ class Coupled:
         ke = ie = 0.0
         if getattr(s.energy, "E0", None) is not None:
             _, ke, ie = s.energy.last[:3]
-        mn = s.m_nodal.reshape(-1, s.ndn)[:, :s.dim]
         return {"structure_kinetic": float(ke), "structure_internal": float(ie),
-                "structure_gravity": float(-np.sum(mn * s.x * np.asarray(s.gravity)[:s.dim]))}
+                "structure_gravity": s.gravity_energy()}
 
     def structure_values(self, extra=None) -> dict:
         """What the structure knows now, on every rank (collective over every rank under

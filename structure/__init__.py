@@ -46,7 +46,8 @@ dt_s = dt_fluid / ceil(dt_fluid / stable_dt()), keeping the forces fixed.
 Output: ``frame_data()`` returns points (n, 3), meshio cells, point_data displacement and
 velocity (n, 3), cell_data stress (one array per cell block) — scenes wrap it into
 ``cases.scene.Frame``; ``energy`` (:class:`EnergyAccount`) holds t, kinetic, internal,
-external_work, damping_work, balance per step and ``energy.write_csv(path)`` writes it.
+external_work, damping_work, balance per step (at most ``max_rows`` rows: a long run keeps
+every 2^k-th step) and ``energy.write_csv(path)`` writes it.
 ``state()``/``load_state()`` restart exactly.
 """
 from .airbag import Airbag

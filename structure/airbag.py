@@ -37,6 +37,10 @@ class Airbag:
         self.faces = np.ascontiguousarray(faces, dtype=np.int64)
         if self.faces.ndim != 2 or self.faces.shape[1] != 3 or self.faces.shape[0] < 4:
             raise StructureInputError(f"{own}: field 'faces' has shape {self.faces.shape}; allowed: (nf >= 4, 3)")
+        # the bag's nodes and its faces in their local numbering (refresh: one face loop)
+        self.nodes, inv = np.unique(self.faces, return_inverse=True)
+        self._faces_local = np.ascontiguousarray(inv.reshape(self.faces.shape), dtype=np.int64)
+        self._f_unit = np.zeros(3 * self.nodes.size)
         self.R_gas = check_range(own, "R_gas", R_gas, 0.0, None, lo_open=True)
         self.T = check_range(own, "T", T, 0.0, None, lo_open=True)
         self.p_ambient = check_range(own, "p_ambient", p_ambient, 0.0, None)
@@ -69,12 +73,15 @@ class Airbag:
         self.mdot_out = 0.0
 
     def refresh(self, x, f, ndn: int):
-        """Volume at x, pressure from the gas law, then the pressure load into f."""
-        V, A = kernels.pressure_forces(self.faces, x, 0.0, f, ndn)  # adds zero: volume only
+        """Volume at x, pressure from the gas law, then the pressure load into f (one pass
+        over the faces: the nodal forces of a unit pressure, scaled by p - p_ambient)."""
+        fu = self._f_unit
+        fu[:] = 0.0
+        V, A = kernels.pressure_forces(self._faces_local, np.ascontiguousarray(x[self.nodes]), 1.0, fu, 3)
         self._dV = V - self.V if math.isfinite(self.V) else 0.0
         self.V, self.area = V, A
         self.p = self.m * self.R_gas * self.T / V
-        kernels.pressure_forces(self.faces, x, self.p - self.p_ambient, f, ndn)
+        f.reshape(-1, ndn)[self.nodes, :3] += (self.p - self.p_ambient) * fu.reshape(-1, 3)
 
     def update_gas(self, t: float, dt: float):
         """Gas mass (and temperature) over dt with the current volume change."""

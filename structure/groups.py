@@ -111,13 +111,6 @@ class Beam2DGroup:
         Mb = np.maximum(np.abs(self.fl[:, 2]), np.abs(self.fl[:, 5]))
         return np.abs(N) / s.A + Mb * s.fibre(s.I) / s.I
 
-    def axial_force(self):
-        return self.fl[:, 3].copy()
-
-    def bending_moment(self):
-        """Bending moment at the element midpoint, (M2 - M1)/2 in the local sign convention."""
-        return 0.5 * (self.fl[:, 5] - self.fl[:, 2])
-
 
 class Beam3DGroup:
     """3D Euler-Bernoulli beams (6 DOF per node), corotational (kernels.beam3d_forces).
@@ -191,7 +184,7 @@ class Beam3DGroup:
         N = np.abs(self.fl[:, 6])
         My = np.maximum(np.abs(self.fl[:, 4]), np.abs(self.fl[:, 10]))
         Mz = np.maximum(np.abs(self.fl[:, 5]), np.abs(self.fl[:, 11]))
-        return N / s.A + My * s.fibre(s.Iy) / s.Iy + Mz * s.fibre(s.Iz) / s.Iz
+        return N / s.A + My * s.fibre(s.Iy) / s.Iy + Mz * s.fibre_y() / s.Iz
 
 
 class _TriGroup:
@@ -318,7 +311,6 @@ class MembraneGroup(_TriGroup):
 
     def omega_max(self):
         # out-of-plane DOFs carry no stiffness: the in-plane problem bounds the frequency
-        ne = self.conn.shape[0]
         mt = self.M[:, 0]
         return _omega_max(self.K, np.repeat(mt[:, None], 6, axis=1))
 

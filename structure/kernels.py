@@ -407,15 +407,6 @@ def central_difference(v, x, th, R, a_force, m, free, alpha, hk, dt, dim, du):
 
 
 @njit(cache=True)
-def dot_trapezoid(du_old, f_old, f_new):
-    """Work of a force over the last step, du . (f_old + f_new) / 2."""
-    w = 0.0
-    for i in range(du_old.shape[0]):
-        w += 0.5 * du_old[i] * (f_old[i] + f_new[i])
-    return w
-
-
-@njit(cache=True)
 def energy_step(m_ke, v_old, v, alpha, free, first, hk, a_force, m, f_damp, du_prev,
                 f_ext_prev, f_ext, f_react_prev, f_react, f_dmp_prev, f_dmp):
     """Energy terms of one central-difference step at t(n).

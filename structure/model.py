@@ -8,7 +8,8 @@ One step (``advance(dt)``), from x(n), v(n-1/2):
    loads + airbag pressure (volume of x(n), gas law);
 3. stiffness-proportional (Rayleigh beta) damping force -beta (f_int(n) - f_int(n-1)) / dt,
    i.e. -beta K v(n-1/2) in the corotated frames;
-4. rigid bodies: resultant force and torque of their nodes, kick and drift
+4. rigid bodies: resultant force and torque of their nodes plus the body's gravity
+   mass * g at its CG (its nodes' lumped masses feel none), kick and drift
    (``rigid.RigidBody``); their nodes get the secant velocity to their new positions;
 5. prescribed motion sets v(n+1/2) of its DOFs;
 6. central difference (``kernels.central_difference``) with the mass-proportional damping
@@ -61,14 +62,28 @@ class DampingWindow:
 class EnergyAccount:
     """Energies per recorded step: t, kinetic, internal, external_work, damping_work,
     balance = KE + IE - KE0 - IE0 - W_ext + W_damp, and balance_rel = |balance| / max(KE + IE,
-    |W_ext|, W_damp, KE0 + IE0)."""
+    |W_ext|, W_damp, KE0 + IE0).
+
+    Every ``every``-th step is kept, in a buffer of at most ``max_rows`` rows: when it is
+    full, every other row is dropped and ``every`` doubles (the rows kept are those of the
+    steps that are multiples of the new ``every``), so a long run's history stays bounded.
+    ``last`` is always the latest step's row."""
 
     columns = ("t", "kinetic", "internal", "external_work", "damping_work", "balance", "balance_rel")
 
-    def __init__(self, every: int = 1):
+    def __init__(self, every: int = 1, max_rows: int = 20000):
         self.every = int(check_range("EnergyAccount", "every", every, 1, None))
-        self.rows: list[tuple] = []
+        self.max_rows = int(check_range("EnergyAccount", "max_rows", max_rows, 2, None))
+        self._buf = np.empty((min(1024, self.max_rows), len(self.columns)))
+        self._steps = np.empty(self._buf.shape[0], dtype=np.int64)
+        self.n = 0
         self.E0 = None
+        self.last = None
+
+    @property
+    def rows(self) -> np.ndarray:
+        """The recorded rows (n, 7), oldest first (a view)."""
+        return self._buf[:self.n]
 
     def record(self, step, t, ke, ie, wext, wdamp):
         if self.E0 is None:
@@ -76,12 +91,43 @@ class EnergyAccount:
         bal = ke + ie - self.E0 - wext + wdamp
         scale = max(abs(ke + ie), abs(wext), abs(wdamp), abs(self.E0), 1e-300)
         self.last = (t, ke, ie, wext, wdamp, bal, abs(bal) / scale)
-        if step % self.every == 0:
-            self.rows.append(self.last)
+        if step % self.every:
+            return
+        if self.n == self._buf.shape[0]:
+            if self.n < self.max_rows:  # grow up to max_rows
+                k = min(2 * self.n, self.max_rows)
+                self._buf = np.resize(self._buf, (k, len(self.columns)))
+                self._steps = np.resize(self._steps, k)
+            else:  # full: decimate
+                self.every *= 2
+                keep = np.where(self._steps[:self.n] % self.every == 0)[0]
+                self.n = keep.size
+                self._buf[:self.n] = self._buf[keep]
+                self._steps[:self.n] = self._steps[keep]
+                if step % self.every:
+                    return
+        self._buf[self.n] = self.last
+        self._steps[self.n] = step
+        self.n += 1
+
+    def state(self) -> np.ndarray:
+        """E0, every and the last row (restart: the balance goes on from the same E0)."""
+        if self.E0 is None:
+            return np.full(2 + len(self.columns), np.nan)
+        return np.array([self.E0, self.every, *self.last], dtype=float)
+
+    def load_state(self, a):
+        a = np.asarray(a, dtype=float)
+        if np.isnan(a[0]):
+            self.E0, self.last = None, None
+        else:
+            self.E0 = float(a[0])
+            self.every = int(a[1])
+            self.last = tuple(float(v) for v in a[2:])
 
     def array(self) -> dict[str, np.ndarray]:
-        a = np.array(self.rows).reshape(-1, len(self.columns))
-        return {c: a[:, i] for i, c in enumerate(self.columns)}
+        a = self.rows
+        return {c: a[:, i].copy() for i, c in enumerate(self.columns)}
 
     def write_csv(self, path):
         with open(path, "w", newline="") as fh:
@@ -249,6 +295,8 @@ class Structure:
         if force.size not in (self.dim, self.ndn):
             raise StructureInputError(f"Structure.add_load: field 'force' has {force.size} components; "
                                       f"allowed: {self.dim} or {self.ndn}")
+        if not np.all(np.isfinite(force)):
+            raise StructureInputError(f"Structure.add_load: field 'force' = {force.tolist()}; allowed: finite values")
         f[:force.size] = force
         nodes = self._sel(nodes)
         if fn is None and self.finalized:
@@ -257,10 +305,16 @@ class Structure:
             self.loads.append((nodes, f, fn))
 
     def set_gravity(self, g):
-        """Gravitational acceleration vector (dim,) [m/s^2] acting on the lumped masses."""
+        """Gravitational acceleration vector (dim,) [m/s^2] acting on the lumped masses of
+        the nodes and on each rigid body (its mass, at its centre of gravity)."""
         g = np.asarray(g, dtype=float).ravel()
         if g.size != self.dim:
             raise StructureInputError(f"Structure.set_gravity: field 'g' has {g.size} components; allowed: {self.dim}")
+        if not np.all(np.isfinite(g)):
+            raise StructureInputError(f"Structure.set_gravity: field 'g' = {g.tolist()}; allowed: finite values")
+        if self.finalized:  # change the gravity part of the constant loads (bodies: _body_step)
+            mn = np.where(self.slave[:, None], 0.0, self.m_nodal.reshape(-1, self.ndn)[:, :self.dim])
+            self.f_const.reshape(-1, self.ndn)[:, :self.dim] += mn * (g - self.gravity)
         self.gravity = g
 
     def add_damping(self, kind: str, coef: float, t_start: float = 0.0, t_end: float = math.inf, nodes=None):
@@ -289,8 +343,10 @@ class Structure:
                        velocity=None, omega=None, name: str = "body") -> dict:
         """Make ``nodes`` (and ``ref_node``, a node at the CG to which beams attach) one rigid
         body. Mass, CG and inertia default to the lumped masses of those nodes (computed at
-        finalize). ``omega``: initial angular velocity (space axes; scalar in 2D). Returns the
-        body's specification; the :class:`RigidBody` objects are ``rigid_bodies`` after
+        finalize); a given mass replaces theirs (gravity acts on the body as mass * g at
+        the CG; with no nodal mass, give ``cg`` or ``ref_node``). Nodes of a body may not
+        be fixed or prescribed. ``omega``: initial angular velocity (space axes; scalar in
+        2D). Returns the body's specification; the :class:`RigidBody` objects are ``rigid_bodies`` after
         ``finalize()``, in the order added. Elements with all nodes in one body are dropped
         (they do no work and do not limit dt); their mass stays with the body."""
         self._check_open()
@@ -338,9 +394,16 @@ class Structure:
                 keep = ~inside[g.conn].all(axis=1)
                 if not keep.all():
                     g.conn = g.conn[keep]
-                    g.set_geometry(self.X0)
+                    if g.conn.shape[0] > 0:  # a group wholly inside the body is dropped below
+                        g.set_geometry(self.X0)
         self.groups = [g for g in self.groups if g.conn.shape[0] > 0]
         sl = np.repeat(slave, self.ndn)
+        if np.any(self.free[sl] != 1.0):
+            k = int(np.where(sl & (self.free != 1.0))[0][0])
+            b = next(b for b in self.rigid_bodies if k // self.ndn in b.nodes)
+            raise StructureInputError(f"Structure.finalize: node {k // self.ndn} DOF {_DOF_NAMES[self.dim][k % self.ndn]} "
+                                      f"is fixed or prescribed but carried by rigid body '{b.name}'; allowed: "
+                                      f"rigid-body nodes free (fix or prescribe nodes outside the body)")
         self.free[sl] = -1.0
         # rotations carried by no element (membrane-only or bare nodes) are not integrated
         rot = np.zeros(self.ndn, dtype=bool)
@@ -357,8 +420,12 @@ class Structure:
         z = lambda: np.zeros_like(self.f_int)
         self.f_int_prev, self.f_ext_prev, self.f_react_prev = z(), z(), z()
         self.f_dmp, self.f_dmp_prev, self.du_prev, self.v_old = z(), z(), z(), z()
-        self.f_const = z()  # gravity on the lumped masses (translations)
-        self.f_const.reshape(-1, self.ndn)[:, :self.dim] = self.m_nodal.reshape(-1, self.ndn)[:, :self.dim] * self.gravity
+        # gravity on the lumped masses (translations) of the nodes not carried by a rigid
+        # body; a body gets mass * g at its centre of gravity (_body_step)
+        self.f_const = z()
+        mg = self.m_nodal.reshape(-1, self.ndn)[:, :self.dim] * self.gravity
+        mg[slave] = 0.0
+        self.f_const.reshape(-1, self.ndn)[:, :self.dim] = mg
         for nodes, force, fn in [ld for ld in self.loads if ld[2] is None]:
             self.f_const.reshape(-1, self.ndn)[nodes] += force
         self.loads = [ld for ld in self.loads if ld[2] is not None]
@@ -374,18 +441,41 @@ class Structure:
         self._first = True
         return self
 
+    @staticmethod
+    def _vector(owner: str, name: str, value, n: int) -> np.ndarray:
+        """value as n finite floats, or StructureInputError naming the field."""
+        try:
+            a = np.asarray(value, dtype=float).ravel()
+        except (TypeError, ValueError):
+            raise StructureInputError(f"{owner}: field '{name}' = {value!r} is not a number or vector") from None
+        if a.size != n:
+            raise StructureInputError(f"{owner}: field '{name}' has {a.size} components; allowed: {n}")
+        if not np.all(np.isfinite(a)):
+            raise StructureInputError(f"{owner}: field '{name}' = {a.tolist()}; allowed: finite values")
+        return a
+
     def _make_body(self, spec, m) -> RigidBody:
         nodes = spec["nodes"]
         d = self.dim
         mi = m.reshape(-1, self.ndn)[nodes, 0]
-        mass = spec["mass"] if spec["mass"] is not None else mi.sum()
+        own = f"Structure.add_rigid_body '{spec['name']}'"
+        if spec["mass"] is not None:
+            mass = check_range(own, "mass", spec["mass"], 0.0, None, lo_open=True)
+        else:
+            mass = float(mi.sum())
+            if not mass > 0.0:
+                raise StructureInputError(f"{own}: field 'mass' = None and its nodes carry no mass; give "
+                                          f"'mass' (> 0) or add elements / point masses to the nodes")
         X = self.X0[nodes]
         if spec["cg"] is not None:
-            cg = np.asarray(spec["cg"], dtype=float)
+            cg = self._vector(own, "cg", spec["cg"], d)
         elif spec["ref_node"] is not None:
             cg = self.X0[int(spec["ref_node"])]
+        elif mi.sum() > 0.0:
+            cg = (mi[:, None] * X).sum(axis=0) / mi.sum()
         else:
-            cg = (mi[:, None] * X).sum(axis=0) / max(mi.sum(), 1e-300)
+            raise StructureInputError(f"{own}: field 'cg' = None and its nodes carry no mass to place the "
+                                      f"centre of gravity; give 'cg' ({d} coordinates) or 'ref_node'")
         inertia = spec["inertia"]
         if inertia is None:
             r = X - cg
@@ -415,7 +505,8 @@ class Structure:
         """Stable time step: safety * 2 / omega_max (omega_max: the largest element
         frequency, an upper bound of the assembled one), reduced for stiffness damping
         beta to (2 / omega)(sqrt(1 + xi^2) - xi), xi = beta omega / 2 (Belytschko et al.,
-        eq. 6.2.31). Rigid bodies alone: inf."""
+        eq. 6.2.31), beta the largest sum of the stiffness windows active at one time.
+        Rigid bodies alone: inf."""
         if not self.finalized:
             raise StructureInputError("Structure.stable_dt: call finalize() first")
         if self._stable is None:
@@ -423,10 +514,17 @@ class Structure:
                 self._stable = math.inf
             else:
                 w = float(self._omega_e.max())
-                beta = max([dw.coef for dw in self.damping if dw.kind == "stiffness"] + [0.0])
+                beta = self._beta_max()
                 xi = 0.5 * beta * w
                 self._stable = self.safety * 2.0 / w * (math.sqrt(1.0 + xi * xi) - xi)
         return self._stable
+
+    def _beta_max(self) -> float:
+        """The largest stiffness-proportional beta active at any one time: the windows'
+        coefficients add up where they overlap (``_alpha``), and the sum only changes at
+        a window's start or end, so its maximum is reached at some window's start."""
+        st = [dw for dw in self.damping if dw.kind == "stiffness"]
+        return max([sum(w.coef for w in st if w.active(dw.t_start)) for dw in st] + [0.0])
 
     @property
     def dt(self) -> float:
@@ -481,6 +579,10 @@ class Structure:
         sdt = self.stable_dt()
         if dt is None:
             dt = sdt
+        if not math.isfinite(dt):
+            rng = f"(0, {sdt / self.safety:g}]" if math.isfinite(sdt) else \
+                "finite and > 0 (no elements limit the step: give dt explicitly)"
+            raise StructureInputError(f"Structure.advance: field 'dt' = {dt!r}; allowed: {rng}")
         if not (dt > 0.0) or dt > sdt / self.safety * (1.0 + 1e-12):
             raise StructureInputError(f"Structure.advance: field 'dt' = {dt!r}; allowed: (0, {sdt / self.safety:g}] "
                                       f"(stable step {sdt:g} s with safety {self.safety})")
@@ -508,6 +610,9 @@ class Structure:
         np.copyto(self.v_old, self.v)
         # 4: rigid bodies
         for b in self.rigid_bodies:
+            if not first:  # work of the body's gravity over the last step (as the nodes' du_prev)
+                self.W_ext += b.mass * float(self.gravity @ (b.x - b._x_prev))
+            b._x_prev = b.x.copy()
             self._body_step(b, h, dt)
         # 5: prescribed motion
         for nodes, i, idx, fn, kind in self.prescribed:
@@ -546,12 +651,25 @@ class Structure:
         self.t = t + dt
         self.steps += 1
 
+    def gravity_energy(self) -> float:
+        """-sum m g . x [J] of the gravity as it is applied: the lumped masses of the nodes
+        not carried by a rigid body, and each body's mass at its centre of gravity."""
+        if not self.finalized:
+            self.finalize()
+        g = np.asarray(self.gravity, dtype=float)[:self.dim]
+        mn = self.m_nodal.reshape(-1, self.ndn)[:, :self.dim]
+        free = ~self.slave
+        e = -float(np.sum(mn[free] * self.x[free] * g))
+        for b in self.rigid_bodies:
+            e -= float(b.mass * np.dot(b.x, g))
+        return e
+
     def _body_step(self, b: RigidBody, h: float, dt: float):
         nodes = b.nodes
         A = self.a_force.reshape(-1, self.ndn)
         x = self.x[nodes]
         r = x - b.x
-        F = A[nodes, :self.dim].sum(axis=0)
+        F = A[nodes, :self.dim].sum(axis=0) + b.mass * self.gravity  # gravity at the CG
         if self.dim == 3:
             tau = np.cross(r, A[nodes, :3]).sum(axis=0) + A[nodes, 3:].sum(axis=0)
         else:
@@ -655,19 +773,25 @@ class Structure:
         values) used by the next ``advance``; they stay until set again."""
         F = self.f_coupling.reshape(-1, self.ndn)
         f = np.asarray(f, dtype=float)
-        if nodes is None:
-            if f.shape != (self.n_nodes, self.dim):
-                raise StructureInputError(f"Structure.set_external_forces: field 'f' has shape {f.shape}; "
-                                          f"allowed: ({self.n_nodes}, {self.dim})")
-            F[:, :self.dim] = f
-        else:
-            idx = self._sel(nodes)
-            if f.shape != (idx.size, self.dim):
-                raise StructureInputError(f"Structure.set_external_forces: field 'f' has shape {f.shape}; "
-                                          f"allowed: ({idx.size}, {self.dim})")
-            F[idx, :self.dim] = f
+        idx = slice(None) if nodes is None else self._sel(nodes)
+        n = self.n_nodes if nodes is None else idx.size
+        if f.shape != (n, self.dim):
+            raise StructureInputError(f"Structure.set_external_forces: field 'f' has shape {f.shape}; "
+                                      f"allowed: ({n}, {self.dim})")
+        if not np.all(np.isfinite(f)):
+            k = int(np.argwhere(~np.isfinite(f))[0][0])
+            raise StructureInputError(f"Structure.set_external_forces: field 'f' has a non-finite value "
+                                      f"{f[k].tolist()} in row {k}; allowed: finite values")
+        F[idx, :self.dim] = f
         if moments is not None:
-            F[:, self.dim:] = np.asarray(moments, dtype=float).reshape(self.n_nodes, -1)
+            mo = np.asarray(moments, dtype=float)
+            if mo.size != self.n_nodes * (self.ndn - self.dim):
+                raise StructureInputError(f"Structure.set_external_forces: field 'moments' has shape {mo.shape}; "
+                                          f"allowed: ({self.n_nodes}, {self.ndn - self.dim})")
+            if not np.all(np.isfinite(mo)):
+                raise StructureInputError("Structure.set_external_forces: field 'moments' has non-finite values; "
+                                          "allowed: finite values")
+            F[:, self.dim:] = mo.reshape(self.n_nodes, -1)
 
     # ------------------------------------------------------------------ output
     def displacement(self) -> np.ndarray:
@@ -707,10 +831,11 @@ class Structure:
              "f_int_prev": self.f_int_prev.copy(), "f_ext_prev": self.f_ext_prev.copy(),
              "f_dmp_prev": self.f_dmp_prev.copy(), "f_react_prev": self.f_react_prev.copy(),
              "du_prev": self.du_prev.copy(), "f_coupling": self.f_coupling.copy(),
-             "dt_prev": np.array([getattr(self, "_dt_prev", 0.0)])}
+             "dt_prev": np.array([getattr(self, "_dt_prev", 0.0)]), "energy": self.energy.state()}
         for i, b in enumerate(self.rigid_bodies):
             for k, v in b.state().items():
                 s[f"body{i}_{k}"] = v
+            s[f"body{i}_x_prev"] = getattr(b, "_x_prev", b.x).copy()
         for i, bag in enumerate(self.airbags):
             s[f"bag{i}"] = np.array([bag.m, bag.T, bag.V, bag.p])
         return s
@@ -727,7 +852,11 @@ class Structure:
         for k in ("f_int_prev", "f_ext_prev", "f_dmp_prev", "f_react_prev", "du_prev", "f_coupling"):
             getattr(self, k)[:] = s[k]
         self._dt_prev = float(s["dt_prev"][0])
+        if "energy" in s:
+            self.energy.load_state(s["energy"])
         for i, b in enumerate(self.rigid_bodies):
             b.load_state({k[len(f"body{i}_"):]: v for k, v in s.items() if k.startswith(f"body{i}_")})
+            # CG at the previous step (gravity work); a restart file without it: the current one
+            b._x_prev = np.array(s.get(f"body{i}_x_prev", b.x), dtype=float)
         for i, bag in enumerate(self.airbags):
             bag.m, bag.T, bag.V, bag.p = map(float, s[f"bag{i}"])

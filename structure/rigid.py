@@ -146,8 +146,23 @@ class RigidBody:
         self.name = name
         self.mass = check_range(f"RigidBody '{name}'", "mass", mass, 0.0, None, lo_open=True)
         self.max_angle = check_range(f"RigidBody '{name}'", "max_angle", max_angle, 0.0, 0.5, lo_open=True)
-        self.x = np.array(x, dtype=float).reshape(dim)
-        self.v = np.zeros(dim) if v is None else np.array(v, dtype=float).reshape(dim)
+        own = f"RigidBody '{name}'"
+
+        def vec(field, value, n):
+            a = np.array(value, dtype=float).ravel()
+            if a.size != n:
+                raise StructureInputError(f"{own}: field '{field}' has {a.size} components; allowed: {n}")
+            if not np.all(np.isfinite(a)):
+                raise StructureInputError(f"{own}: field '{field}' = {a.tolist()}; allowed: finite values")
+            return a
+
+        self.x = vec("x", x, dim)
+        self.v = np.zeros(dim) if v is None else vec("velocity", v, dim)
+        if omega is not None:
+            omega = vec("omega", omega, 3 if dim == 3 else 1)
+        if not np.all(np.isfinite(np.asarray(inertia, dtype=float))):
+            raise StructureInputError(f"{own}: field 'inertia' = {np.asarray(inertia).tolist()} has non-finite "
+                                      f"entries; allowed: finite, positive definite")
         self.nodes = np.zeros(0, dtype=np.int64) if nodes is None else np.asarray(nodes, dtype=np.int64)
         self.alpha = 0.0  # mass-proportional damping [1/s], set by the structure's windows
         if dim == 3:
@@ -173,7 +188,7 @@ class RigidBody:
             self.Ib = check_range(f"RigidBody '{name}'", "inertia", float(np.ravel(inertia)[0]), 0.0, None,
                                   lo_open=True)
             self.angle = 0.0
-            self.omega = 0.0 if omega is None else float(omega)
+            self.omega = 0.0 if omega is None else float(omega[0])
             self.torque = 0.0
         self.force = np.zeros(dim)
         self._Q = np.empty((3, 3))

@@ -58,8 +58,10 @@ class BeamSection:
     2D: A and I (bending about the out-of-plane axis). 3D: A, Iy, Iz (bending about local y
     and z) and J (torsion constant). ``plane_strain=True`` uses E / (1 - nu^2) for a unit-depth
     strip of a plate or cylinder wall in 2D (the ring of the water-entry scene).
-    ``c`` is the distance of the outer fibre from the neutral axis for the stress output
-    (default sqrt(3 I / A), the rectangle's half height). ``rotary_scale`` multiplies the
+    ``c`` is the distance of the outer fibre from the neutral axis for the stress output:
+    in 2D for I, in 3D along local z for bending about y (Iy) (default sqrt(3 I / A), the
+    rectangle's half height); ``c_y`` the same along local y for bending about z (Iz) in
+    3D (default ``c`` if given, else sqrt(3 Iz / A)). ``rotary_scale`` multiplies the
     lumped nodal rotary inertia (mass scaling of the rotations, as explicit codes offer):
     with HRZ rotary inertia rho A l^3 / 78 the bending-rotation frequency limits dt for
     l < ~ 2 h; a scale of about 10 lets the axial frequency govern instead, at an O((l/L)^2)
@@ -75,11 +77,12 @@ class BeamSection:
     plane_strain: bool = False
     c: float = 0.0
     rotary_scale: float = 1.0
+    c_y: float = 0.0
 
     def __post_init__(self):
         check_range("BeamSection", "A", self.A, 0.0, None, lo_open=True)
         check_range("BeamSection", "rotary_scale", self.rotary_scale, 1.0, 1e6)
-        for name in ("I", "Iy", "Iz", "J", "c"):
+        for name in ("I", "Iy", "Iz", "J", "c", "c_y"):
             check_range("BeamSection", name, getattr(self, name), 0.0, None)
 
     @property
@@ -95,20 +98,26 @@ class BeamSection:
             check_range("BeamSection (3D)", name, getattr(self, name), 0.0, None, lo_open=True)
 
     def fibre(self, I: float) -> float:
+        """Outer-fibre distance for bending about the axis of I (2D: I; 3D: Iy)."""
         return self.c if self.c > 0.0 else math.sqrt(3.0 * I / self.A)
+
+    def fibre_y(self) -> float:
+        """Outer-fibre distance along local y, for bending about z (Iz) in 3D."""
+        return self.c_y if self.c_y > 0.0 else self.fibre(self.Iz)
 
     @staticmethod
     def rectangle(material: Material, b: float, h: float, plane_strain: bool = False,
                   rotary_scale: float = 1.0) -> "BeamSection":
         """Solid rectangle b (local y) x h (local z): A = b h, Iz = h b^3/12, Iy = b h^3/12,
-        I = b h^3/12 (2D: h is the height in the bending plane), J = beta b h^3 (Roark)."""
+        I = b h^3/12 (2D: h is the height in the bending plane), J = beta b h^3 (Roark);
+        outer fibres c = h/2 (along z) and c_y = b/2 (along y)."""
         check_range("BeamSection.rectangle", "b", b, 0.0, None, lo_open=True)
         check_range("BeamSection.rectangle", "h", h, 0.0, None, lo_open=True)
         a, s = max(b, h), min(b, h)
         J = a * s ** 3 * (1.0 / 3.0 - 0.21 * s / a * (1.0 - s ** 4 / (12.0 * a ** 4)))
         return BeamSection(material, A=b * h, I=b * h ** 3 / 12.0, Iy=b * h ** 3 / 12.0,
                            Iz=h * b ** 3 / 12.0, J=J, plane_strain=plane_strain, c=h / 2.0,
-                           rotary_scale=rotary_scale)
+                           rotary_scale=rotary_scale, c_y=b / 2.0)
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,4 @@
 """Shared builders of the structure tests (coarse meshes: the whole set runs in about 20 s warm)."""
-import numpy as np
-
 from structure import BeamSection, Material, Structure, StructureMesh
 
 STEEL = Material(E=210e9, nu=0.3, rho=7850.0)

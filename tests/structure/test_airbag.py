@@ -1,8 +1,7 @@
 """Control-volume airbag: slow isothermal inflation of a spherical membrane."""
 import numpy as np
-import pytest
 
-from structure import Material, MembraneSection, Structure, StructureMesh
+from structure import Material, MembraneSection, Structure, StructureMesh, kernels
 
 R0, T_F, E, NU, RHO = 0.5, 5e-4, 1e8, 0.3, 1000.0
 RG, TG, PA = 287.0, 293.15, 101325.0
@@ -81,3 +80,21 @@ def test_adiabatic_filling_of_a_rigid_chamber():
     assert abs(bag.m / (2 * m0) - 1) < 1e-12
     assert abs(bag.T / (1.2 * TG) - 1) < 1e-12
     assert abs(bag.p * bag.V / (bag.m * RG * bag.T) - 1) < 1e-12
+
+
+def test_refresh_one_pass_matches_the_two_pass_load():
+    """refresh: volume and pressure load in one pass over the faces = the volume pass then
+    the load pass at p(V)."""
+    s = Structure(StructureMesh.sphere(1.0, 1))
+    s.add_membranes(MembraneSection(Material(1e9, 0.3, 1000.0), 1e-3))
+    bag = s.add_airbag("surface", m0=2.0)
+    s.finalize()
+    x = s.x * (1.0 + 0.05 * np.random.default_rng(1).standard_normal((s.n_nodes, 1)))
+    f = np.ones(s.n_nodes * s.ndn)
+    bag.refresh(x, f, s.ndn)
+    f_ref = np.ones_like(f)
+    V, A = kernels.pressure_forces(bag.faces, x, 0.0, np.zeros_like(f), s.ndn)
+    p = bag.m * bag.R_gas * bag.T / V
+    kernels.pressure_forces(bag.faces, x, p - bag.p_ambient, f_ref, s.ndn)
+    assert np.isclose(bag.V, V, rtol=1e-14) and np.isclose(bag.area, A, rtol=1e-14) and bag.p == p
+    assert np.allclose(f, f_ref, rtol=1e-12, atol=1e-12 * np.abs(f_ref).max())

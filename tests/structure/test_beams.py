@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from structure.analysis import cantilever_omega, cantilever_tip_deflection, spectral_peak
-from structure import assembly
+from structure import BeamSection, Structure, StructureMesh, assembly
 
-from structure_helpers import B, H, L, STEEL, cantilever
+from structure_helpers import L, STEEL, cantilever
 
 P = 10.0  # tip load [N]: tip deflection L/1000 keeps the corotational run linear
 
@@ -34,7 +34,7 @@ def test_static_tip_deflection(dim):
     ref = cantilever_tip_deflection(P, L, STEEL.E, sec.Iz if dim == 3 else sec.I)
     err = abs(u[s.ndn * 8 + 1] / ref - 1)
     print(f"static tip deflection error ({dim}D): {err:.2e}")
-    assert err < 5e-3
+    assert err < 1e-10  # cubic Hermite beams are exact for a tip load (measured 2e-13)
 
 
 def test_damped_explicit_run_settles_to_static():
@@ -100,3 +100,17 @@ def test_frequency_convergence_order():
     order = -np.polyfit(np.log(ns), np.log(errs), 1)[0]
     print(f"mode-2 frequency errors {errs}, order {order:.3f}")
     assert 1.8 < order < 2.2
+
+
+def test_3d_beam_stress_uses_both_fibre_distances():
+    """b != h: My acts over c_z = h/2 (Iy), Mz over c_y = b/2 (Iz)."""
+    b, h = 0.01, 0.04
+    sec = BeamSection.rectangle(STEEL, b, h)
+    s = Structure(StructureMesh.line(1, 1.0, dim=3))
+    g = s.add_beams(sec)
+    g.fl[:] = 0.0
+    g.fl[:, 5] = 100.0  # Mz
+    assert np.isclose(g.stress()[0], 100.0 * (b / 2) / sec.Iz, rtol=1e-12)
+    g.fl[:] = 0.0
+    g.fl[:, 4] = 100.0  # My
+    assert np.isclose(g.stress()[0], 100.0 * (h / 2) / sec.Iy, rtol=1e-12)

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from structure import Material, ShellSection, Structure, StructureMesh
+from structure import ShellSection, Structure, StructureMesh
 
 from structure_helpers import STEEL, cantilever
 
@@ -18,7 +18,7 @@ def test_undamped_free_vibration_energy_balance_beam():
     e = s.energy.array()
     err = np.abs(e["balance"]).max() / (e["kinetic"] + e["internal"]).max()
     print(f"beam energy balance error over 1000 steps: {err:.1e}")
-    assert err < 1e-2
+    assert err < 1e-8  # measured 5e-12: central differences conserve the discrete energy
     assert e["internal"].max() > 0.3 * e["kinetic"][0]  # the energy really changes form
 
 
@@ -36,13 +36,12 @@ def test_undamped_free_vibration_energy_balance_shell():
     e = s.energy.array()
     err = np.abs(e["balance"]).max() / (e["kinetic"] + e["internal"]).max()
     print(f"shell energy balance error over 1000 steps: {err:.1e}")
-    assert err < 1e-2
+    assert err < 1e-4  # measured 1.6e-6 (corotational shells: the rotation update is not exact)
 
 
 def test_damping_window_dissipates_then_stops(tmp_path):
     s0, sec = cantilever(6)
     s = s0.__class__(s0.mesh)
-    from structure import BeamSection
     s.add_beams(sec)
     s.fix("start")
     s.add_damping("mass", 50.0, t_start=0.0, t_end=0.02)
@@ -113,3 +112,62 @@ def test_nodal_damping_on_a_node_set_only():
     e = s.energy.array()
     assert e["kinetic"][-1] + e["internal"][-1] < 0.05 * e["kinetic"][0]
     assert np.abs(e["balance"]).max() < 1e-2 * e["kinetic"][0]
+
+
+def test_overlapping_stiffness_windows_stay_stable():
+    """Two overlapping stiffness-damping windows add up (beta = 2 / omega_max): dt is sized
+    from their sum, not the largest one alone (the latter diverged after ~65 steps)."""
+    s0, sec = cantilever(10)
+    w = float(s0._omega_e.max())
+    s = Structure(s0.mesh)
+    s.add_beams(sec)
+    s.fix("start")
+    s.add_damping("stiffness", 1.0 / w)
+    s.add_damping("stiffness", 1.0 / w, t_end=1.0)
+    s.finalize()
+    s.v.reshape(-1, 3)[:, 1] = np.linspace(0, 0.1, s.n_nodes)
+    e0 = 0.5 * s.m_ke @ s.v ** 2
+    for _ in range(2000):
+        s.advance()
+    assert s.t < 1.0 and np.isfinite(s.v).all()
+    assert np.abs(s.v).max() < 0.2
+    e = s.energy.array()
+    assert e["kinetic"][-1] + e["internal"][-1] <= e0
+    assert np.isclose(s._beta_max(), 2.0 / w)
+    # windows that do not overlap do not add: the largest sum at one time counts
+    s.add_damping("stiffness", 1.5 / w, t_start=1.0, t_end=3.0)
+    s.add_damping("stiffness", 0.5 / w, t_start=3.0)
+    assert np.isclose(s._beta_max(), 2.5 / w)
+
+
+def test_restart_keeps_the_energy_balance():
+    """After load_state the balance goes on from the same E0: it equals the uninterrupted run's."""
+    s, _ = cantilever(5, load=[0.0, 5.0])
+    s.v.reshape(-1, 3)[:, 1] = np.linspace(0, 0.1, s.n_nodes)
+    for _ in range(50):
+        s.advance()
+    st = {k: v.copy() for k, v in s.state().items()}
+    for _ in range(300):
+        s.advance()
+    s2, _ = cantilever(5, load=[0.0, 5.0])
+    s2.load_state(st)
+    for _ in range(300):
+        s2.advance()
+    assert np.allclose(s2.energy.last, s.energy.last, rtol=1e-12, atol=0.0)
+    assert s2.energy.last[-1] < 1e-5
+    s3, _ = cantilever(5, load=[0.0, 5.0])
+    s3.load_state(st)  # the last row is restored too (gauges before the first step)
+    assert s3.sample()["kinetic"] == st["energy"][3]
+
+
+def test_energy_history_is_bounded():
+    """The history decimates (every other row dropped, stride doubled) when full; the rows
+    kept are the steps that are multiples of the stride; ``last`` is always the latest."""
+    from structure import EnergyAccount
+    acc = EnergyAccount(max_rows=8)
+    for k in range(100):
+        acc.record(k, 0.1 * k, 1.0, 0.0, 0.0, 0.0)
+        assert acc.n <= 8 and acc.last[0] == 0.1 * k
+    t = acc.array()["t"]
+    assert acc.every == 16 and np.allclose(t, 0.1 * np.arange(0, 100, 16))
+    assert Structure(StructureMesh.line(2, 1.0)).energy.max_rows <= 100000

@@ -75,3 +75,63 @@ def test_rigid_body_and_airbag_errors():
     s.add_airbag(inward, name="inside_out")
     with pytest.raises(StructureInputError, match="volume .* <= 0"):
         s.finalize()
+
+
+def test_non_finite_inputs_are_refused():
+    nan, inf = float("nan"), float("inf")
+    m = Material(1e9, 0.3, 1000.0)
+    s = Structure(StructureMesh.line(3, 1.0))
+    s.add_beams(BeamSection.rectangle(m, 0.01, 0.01))
+    with pytest.raises(StructureInputError, match=r"set_gravity: field 'g' = \[0.0, nan\]; allowed: finite"):
+        s.set_gravity([0.0, nan])
+    with pytest.raises(StructureInputError, match=r"add_load: field 'force' = \[inf, 0.0\]; allowed: finite"):
+        s.add_load("end", [inf, 0.0])
+    s.fix("start")
+    s.finalize()
+    f = np.zeros((4, 2))
+    f[2, 1] = nan
+    with pytest.raises(StructureInputError, match=r"set_external_forces: field 'f' .*row 2; allowed: finite"):
+        s.set_external_forces(f)
+    with pytest.raises(StructureInputError, match="'moments'"):
+        s.set_external_forces(np.zeros((4, 2)), moments=np.full(4, nan))
+
+
+nan, inf = float("nan"), float("inf")
+
+
+@pytest.mark.parametrize("kw, msg", [(dict(cg=[nan, 0.0]), r"'cg' = \[nan, 0.0\]; allowed: finite"),
+                                     (dict(velocity=[0.0, inf]), r"'velocity' = \[0.0, inf\]; allowed: finite"),
+                                     (dict(omega=nan), r"'omega' = \[nan\]; allowed: finite"),
+                                     (dict(inertia=nan), r"'inertia' = nan has non-finite"),
+                                     (dict(mass=nan), r"'mass' = nan is outside")])
+def test_rigid_body_non_finite_fields(kw, msg):
+    s = Structure(StructureMesh(np.array([[0.0, 0.0], [1.0, 0.0]]), {}))
+    s.add_point_mass([0, 1], 1.0, rotary=0.1)
+    s.add_rigid_body([0, 1], **kw)
+    with pytest.raises(StructureInputError, match=msg):
+        s.finalize()
+
+
+def test_rigid_body_inertia_nan_is_not_called_asymmetric():
+    with pytest.raises(StructureInputError, match="'inertia' .* non-finite"):
+        RigidBody(3, 1.0, [[1.0, 0, 0], [0, nan, 0], [0, 0, 1.0]], [0, 0, 0])
+
+
+def test_rigid_body_nodes_may_not_be_fixed_and_need_a_cg():
+    pts = np.array([[0.0, 0.0], [1.0, 0.0]])
+    s = Structure(StructureMesh(pts, {}))
+    s.add_point_mass([0, 1], 1.0, rotary=0.1)
+    s.add_rigid_body([0, 1], name="box")
+    s.fix(1, ["uy"])
+    with pytest.raises(StructureInputError, match="node 1 DOF uy is fixed or prescribed but carried by rigid body 'box'"):
+        s.finalize()
+    s = Structure(StructureMesh(pts, {}))
+    s.add_point_mass([0, 1], 1.0, rotary=0.1)
+    s.add_rigid_body([0, 1], name="box")
+    s.prescribe(0, ["ux"], lambda t: 0.0)
+    with pytest.raises(StructureInputError, match="node 0 DOF ux is fixed or prescribed"):
+        s.finalize()
+    s = Structure(StructureMesh(pts, {}))
+    s.add_rigid_body([0, 1], mass=10.0, inertia=1.0, name="box")  # massless nodes
+    with pytest.raises(StructureInputError, match="field 'cg' = None"):
+        s.finalize()

@@ -44,7 +44,6 @@ def test_coupling_interface_roundtrip():
     dt = s.stable_dt()
     for _ in range(100):
         s.advance(dt)
-    m_total = s.mass_vector().reshape(-1, 3)[:, 1].sum()
     vy = s.velocities()[:, 1]
     # momentum: sum m v(n-1/2) = F t(n - 1/2) exactly (internal forces cancel)
     p = (s.mass_vector().reshape(-1, 3)[:, 1] * vy).sum()

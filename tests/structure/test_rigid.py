@@ -87,3 +87,80 @@ def test_2d_rigid_body_falls_under_gravity():
         s.advance(dt)
     assert np.isclose(b.x[1] - 1.0 / 3.0, -0.5 * 9.81 * s.t ** 2, rtol=1e-9)
     assert abs(s.energy.last[-1]) < 1e-6
+
+
+def test_rigid_body_gravity_uses_the_body_mass_at_its_cg():
+    """Gravity on a body is mass * g at its CG: a body with a given mass on massless nodes
+    falls at g; a given CG away from the nodes' centroid gets no gravity moment."""
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 1.0]])
+    s = Structure(StructureMesh(pts, {}))
+    s.add_rigid_body([0, 1, 2], mass=10.0, inertia=1.0, cg=[0.5, 0.3], name="box")
+    s.set_gravity([0.0, -9.81])
+    s.finalize()
+    b = s.rigid_bodies[0]
+    for _ in range(1000):
+        s.advance(1e-3)
+    assert np.isclose(b.x[1] - 0.3, -0.5 * 9.81 * s.t ** 2, rtol=1e-9)
+    assert abs(s.energy.last[-1]) < 1e-6
+    s = Structure(StructureMesh(pts, {}))
+    s.add_point_mass([0, 1, 2], 2.0, rotary=0.1)
+    s.add_rigid_body([0, 1, 2], cg=[0.0, 0.0], name="box")  # CG not the nodes' centroid
+    s.finalize()
+    s.set_gravity([0.0, -9.81])  # after finalize: acts on the body too
+    b = s.rigid_bodies[0]
+    for _ in range(500):
+        s.advance(1e-3)
+    assert b.angle == 0.0 and b.omega == 0.0
+    assert np.isclose(b.x[1], -0.5 * 9.81 * s.t ** 2, rtol=1e-9)
+
+
+def test_free_beam_with_a_heavier_body_falls_at_g():
+    """A free 2D beam whose end node is a rigid body of 10 kg: the centre of gravity of
+    beam + body falls at g (the body's own mass feels gravity, its node's not twice)."""
+    mat = Material(E=2e9, nu=0.3, rho=1000.0)
+    s = Structure(StructureMesh.line(4, 1.0))
+    s.add_beams(BeamSection.rectangle(mat, 0.05, 0.05))
+    s.add_rigid_body([4], mass=10.0, inertia=0.1, ref_node=4, name="tip")
+    s.set_gravity([0.0, -9.81])
+    s.finalize()
+    b = s.rigid_bodies[0]
+    mn = np.where(s.slave, 0.0, s.m_nodal.reshape(-1, 3)[:, 0])
+    M = mn.sum() + b.mass
+    cg = lambda: ((mn[:, None] * s.x).sum(0) + b.mass * b.x) / M
+    y0 = cg()[1]
+    for _ in range(400):
+        s.advance()
+    assert np.isclose(cg()[1] - y0, -0.5 * 9.81 * s.t ** 2, rtol=1e-8)
+    assert abs(s.energy.last[-1]) < 1e-3
+
+
+def test_rigid_body_holding_a_whole_element_group():
+    mat = Material(E=2e9, nu=0.3, rho=1000.0)
+    s = Structure(StructureMesh.line(4, 1.0))
+    sec = BeamSection.rectangle(mat, 0.05, 0.05)
+    s.add_beams(sec, conn=np.array([[0, 1], [1, 2]]), name="a")
+    s.add_beams(sec, conn=np.array([[2, 3], [3, 4]]), name="b")
+    s.add_rigid_body([2, 3, 4], name="tip")
+    s.fix(0)
+    s.finalize()
+    assert [g.name for g in s.groups] == ["a"]
+    assert np.isclose(s.rigid_bodies[0].mass, sec.material.rho * sec.A * 0.625)  # b: 0.5 m, half of [1, 2]
+    for _ in range(10):
+        s.advance()
+    assert np.isfinite(s.x).all()
+
+
+def test_only_rigid_bodies_need_a_finite_dt():
+    import math
+    import pytest
+    from structure import StructureInputError
+    s = Structure(StructureMesh(np.array([[0.0, 0.0], [1.0, 0.0]]), {}))
+    s.add_point_mass([0, 1], 1.0, rotary=0.1)
+    s.add_rigid_body([0, 1])
+    s.finalize()
+    assert s.stable_dt() == math.inf
+    for dt in (None, math.inf, math.nan, 0.0):
+        with pytest.raises(StructureInputError, match="'dt' = "):
+            s.advance(dt)
+    s.advance(1e-3)
+    assert np.isfinite(s.x).all()

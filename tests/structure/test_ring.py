@@ -21,12 +21,11 @@ def test_ring_modes_n2_n3():
     s, sec, R = ring()
     w, _ = s.modes(8)
     assert np.all(w[:3] < 1e-3 * w[3])  # three rigid modes
-    EI, rA = sec.E_eff * sec.I, AL.rho * sec.A
     e2 = abs(w[3:5] / ring_omega(2, R, sec.E_eff, sec.I, AL.rho, sec.A) - 1).max()
     e3 = abs(w[5:7] / ring_omega(3, R, sec.E_eff, sec.I, AL.rho, sec.A) - 1).max()
     print(f"ring mode errors n=2: {e2:.2e}, n=3: {e3:.2e}; stable dt {s.stable_dt():.4e} s "
           f"at {2 * np.pi * R / s.groups[0].conn.shape[0] * 1e3:.3f} mm")
-    assert e2 < 2e-2 and e3 < 2e-2
+    assert e2 < 1e-3 and e3 < 1e-3  # measured 7.0e-5 / 2.7e-5
 
 
 def test_ring_stable_dt_is_bounded_by_assembled_frequency():
