@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Callable, Protocol
 
 import numpy as np
+from numba import njit
 
 
 class Motion(Protocol):
@@ -67,8 +68,14 @@ class Walls:
             xb, vb = self._buf[grp]
             motion.evaluate(t, self._x0[grp], xb, vb)
             for a, lo, hi in self.periodic:
-                L = hi - lo
-                xa = xb[:, a]
-                xa += L * np.round((P.x[rows, a] - xa) / L)
+                _same_branch(P.x, rows, xb, a, hi - lo)
             P.x[rows] = xb
             P.v[rows] = vb
+
+
+@njit(cache=True)
+def _same_branch(x, rows, xb, a, L):
+    """xb[k, a] moved by whole periods L onto the branch of x[rows[k], a] (in place, no
+    temporary arrays in the step)."""
+    for k in range(rows.shape[0]):
+        xb[k, a] += L * round((x[rows[k], a] - xb[k, a]) / L)
