@@ -16,9 +16,13 @@ the fluid particles within two spacings of the floor. Metrics: front position at
 dimensionless times T = t sqrt(2 g / a) = 1, 2, 3 in units of a (Z = x_front / a), and
 ``front_error_rel``, the largest |Z - Z_MM| / Z_MM at those times against Martin & Moyce's
 measurements for n^2 = 2, a = 2.25 in (their figure, as digitised in Koshizuka & Oka 1996,
-Nucl. Sci. Eng. 123; linear between the points of MM_T, MM_Z). The experiment's front starts
-late (the time to lift the retaining membrane), so a simulation leads it by a few per cent at
-T = 1-2.
+Nucl. Sci. Eng. 123; linear between the points of MM_T, MM_Z). The experiment's front is
+known to lag (the column was released by removing a retaining membrane in a finite time), and
+the error grows as the spacing shrinks: `python -m cases report dam-break` (one core) gives
+front_error_rel 0.024 / 0.091 / 0.123 at dx = a/10 / a/20 / a/40 (698 / 1,778 / 5,138
+particles, 1.5 / 4.8 / 25.6 s), with Z = 1.36 / 1.45 / 1.49 at T = 1 and 3.58 / 3.84 / 3.96 at
+T = 3 against the experiment's 1.33 and 3.64: the coarse runs' numerical viscosity slows the
+front onto the experiment, the finer ones run ahead of it.
 """
 from __future__ import annotations
 
