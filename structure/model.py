@@ -344,7 +344,8 @@ class Structure:
         """Make ``nodes`` (and ``ref_node``, a node at the CG to which beams attach) one rigid
         body. Mass, CG and inertia default to the lumped masses of those nodes (computed at
         finalize); a given mass replaces theirs (gravity acts on the body as mass * g at
-        the CG; with no nodal mass, give ``cg`` or ``ref_node``). Nodes of a body may not
+        the CG; with no nodal mass, give ``cg`` or ``ref_node``, and ``inertia``), and the
+        inertia from the nodes is then scaled by mass / (their mass). Nodes of a body may not
         be fixed or prescribed. ``omega``: initial angular velocity (space axes; scalar in
         2D). Returns the body's specification; the :class:`RigidBody` objects are ``rigid_bodies`` after
         ``finalize()``, in the order added. Elements with all nodes in one body are dropped
@@ -477,14 +478,20 @@ class Structure:
             raise StructureInputError(f"{own}: field 'cg' = None and its nodes carry no mass to place the "
                                       f"centre of gravity; give 'cg' ({d} coordinates) or 'ref_node'")
         inertia = spec["inertia"]
+        if inertia is None and not mi.sum() > 0.0:
+            raise StructureInputError(f"{own}: field 'inertia' = None and its nodes carry no mass to "
+                                      f"compute it from; give 'inertia' (> 0)")
         if inertia is None:
+            # the nodes' mass distribution about the cg, scaled to the body's mass when 'mass'
+            # is given (a body heavier than its elements keeps their radius of gyration)
+            scale = mass / float(mi.sum())
             r = X - cg
             J = m.reshape(-1, self.ndn)[nodes, self.ndn - 1]
             if d == 3:
-                inertia = np.einsum("k,kij->ij", mi, (r ** 2).sum(1)[:, None, None] * np.eye(3)[None]
-                                    - r[:, :, None] * r[:, None, :]) + J.sum() * np.eye(3)
+                inertia = scale * (np.einsum("k,kij->ij", mi, (r ** 2).sum(1)[:, None, None] * np.eye(3)[None]
+                                             - r[:, :, None] * r[:, None, :]) + J.sum() * np.eye(3))
             else:
-                inertia = float((mi * (r ** 2).sum(1)).sum() + J.sum())
+                inertia = scale * float((mi * (r ** 2).sum(1)).sum() + J.sum())
         b = RigidBody(d, mass, inertia, cg, spec["velocity"], spec["omega"], nodes, name=spec["name"])
         b.r0 = X - cg  # node offsets at t = 0 (space axes)
         b.ref_node = spec["ref_node"]

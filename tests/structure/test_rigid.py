@@ -164,3 +164,27 @@ def test_only_rigid_bodies_need_a_finite_dt():
             s.advance(dt)
     s.advance(1e-3)
     assert np.isfinite(s.x).all()
+
+
+def test_default_inertia_follows_a_given_mass():
+    """With 'mass' given and no 'inertia', the nodes' inertia about the CG is scaled to the
+    body's mass; with massless nodes the inertia must be given."""
+    import pytest
+    from structure import StructureInputError
+
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+
+    def body(mass):
+        s = Structure(StructureMesh(pts, {}))
+        s.add_point_mass([0, 1, 2, 3], 0.5)
+        s.add_rigid_body([0, 1, 2, 3], mass=mass, name="plate")
+        s.finalize()
+        return s.rigid_bodies[0]
+
+    # four 0.5 kg corners at sqrt(0.5) m from the centre: I = 2 kg * 0.5 m^2 = 1 kg m^2
+    assert np.isclose(body(None).Ib, 1.0)
+    assert np.isclose(body(20.0).Ib, 10.0)
+    s = Structure(StructureMesh(pts, {}))
+    s.add_rigid_body([0, 1, 2, 3], mass=20.0, cg=[0.5, 0.5], name="plate")
+    with pytest.raises(StructureInputError, match="'inertia'"):
+        s.finalize()
