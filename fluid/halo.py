@@ -78,12 +78,13 @@ def _columns(arrays):
     return cols, c
 
 
-def pack_rows(arrays, idx, shift=None, shift_first=False):
-    """Rows idx of each array side by side in one float64 buffer (len(idx), total width).
+def pack_rows(arrays, idx, shift=None, shift_first=False, out=None):
+    """Rows idx of each array side by side in one float64 buffer (len(idx), total width),
+    ``out`` when given (of that shape).
 
     With shift_first, the first array (positions) gets ``shift`` (len(idx), 3) added."""
     cols, width = _columns(arrays)
-    buf = np.empty((idx.shape[0], width))
+    buf = np.empty((idx.shape[0], width)) if out is None else out
     sh = shift if shift is not None else np.zeros((idx.shape[0], 3))
     for j, (a, c) in enumerate(zip(arrays, cols)):
         a2 = a.reshape(a.shape[0], -1)
@@ -116,13 +117,14 @@ def periodic_shifts(periodic):
     return out
 
 
-def exchange(comm, send: dict, recv_counts: dict, width: int, tag: int):
+def exchange(comm, send: dict, recv_counts: dict, width: int, tag: int, buffer=None):
     """Non-blocking point-to-point exchange of float64 row buffers: send {rank: (n, width)},
-    receive recv_counts {rank: n}; returns {rank: buffer}."""
+    receive recv_counts {rank: n}; returns {rank: buffer}. ``buffer(key, n, width)``, when
+    given, supplies the receive buffers (kept between calls)."""
     reqs, out = [], {}
     for r, n in recv_counts.items():
         if n:
-            out[r] = np.empty((n, width))
+            out[r] = np.empty((n, width)) if buffer is None else buffer(("recv", r), n, width)
             reqs.append(comm.Irecv(out[r], source=r, tag=tag))
     for r, buf in send.items():
         if buf.shape[0]:
@@ -188,6 +190,7 @@ class Halo:
         self.recv_count: dict[int, int] = {}
         self.recv_row0: dict[int, int] = {}
         self.n_self = 0
+        self._bufs: dict = {}
         self.messages = 0        # point-to-point messages sent, all refreshes
         self.bytes_sent = 0
         self.comm_time = 0.0     # seconds in exchange / waits (this rank)
@@ -249,6 +252,15 @@ class Halo:
     def neighbours(self) -> list[int]:
         return sorted(set(self.send_idx) | set(self.recv_count))
 
+    def _buffer(self, key, n: int, width: int) -> np.ndarray:
+        """A (n, width) float64 message buffer kept per (direction, rank, width), so that a
+        refresh allocates nothing once the sizes have settled (a list build may grow them)."""
+        key = key + (width,)
+        b = self._bufs.get(key)
+        if b is None or b.shape[0] < n:
+            b = self._bufs[key] = np.empty((max(n, 1), width))
+        return b[:n]
+
     def refresh(self, P, positions: bool = True, arrays=None) -> None:
         """Copy the current source values into every ghost row (self images and halo)."""
         self.finish(self.start(P, positions, arrays))
@@ -265,10 +277,11 @@ class Halo:
         if not arrs:
             return None
         t0 = time.perf_counter()
-        send = {r: pack_rows(arrs, idx, self.send_shift[r], shift_first=positions)
-                for r, idx in self.send_idx.items()}
         _, width = _columns(arrs)
-        reqs, got = exchange(self.comm, send, self.recv_count, width, TAG_HALO)
+        send = {r: pack_rows(arrs, idx, self.send_shift[r], shift_first=positions,
+                             out=self._buffer(("send", r), idx.shape[0], width))
+                for r, idx in self.send_idx.items()}
+        reqs, got = exchange(self.comm, send, self.recv_count, width, TAG_HALO, self._buffer)
         self.messages += len(send)
         self.bytes_sent += sum(b.nbytes for b in send.values())
         self.comm_time += time.perf_counter() - t0
