@@ -30,7 +30,9 @@ Faces: 2D segments (a, b) with normal n = (t_y, -t_x) / |t|, t = b - a (the stru
 right-hand normal, pointing out of the structure, i.e. to the wet side); 3D triangles (a, b,
 c) with n = (b - a) x (c - a) / |.|. A particle is in contact with a face when its
 projection falls inside it (2D: 0 <= s < 1, half-open so that a particle over a shared node
-counts once; 3D: all barycentric coordinates >= -1e-10, see below) and -depth < d < h_c.
+counts once; within 1e-10 of a node shared by two faces on one line the two faces decide from
+the same number, (p - x_node) . (t_f + t_g), since s rounds differently on each of them;
+3D: all barycentric coordinates >= -1e-10, see below) and -depth < d < h_c.
 One-sided faces push along +n only; two-sided faces (a flooded cabin's walls) push to the
 particle's side, sign(d) n, with |d| in place of d.
 
@@ -274,6 +276,34 @@ def _project2(p0, p1, xa, xb):
     return s, d, nx, ny, L
 
 
+NODE_TOL = 1e-10   #: 2D: |s| or |1 - s| below this is at a face's end node (shared-node ownership)
+
+
+@njit(cache=True, inline="always")
+def _same_line(xn, faces, f, g) -> bool:
+    """Faces f and g (g following f along the chain) on one line: unit tangents within
+    SAME_PLANE."""
+    tx = xn[faces[f, 1], 0] - xn[faces[f, 0], 0]
+    ty = xn[faces[f, 1], 1] - xn[faces[f, 0], 1]
+    ux = xn[faces[g, 1], 0] - xn[faces[g, 0], 0]
+    uy = xn[faces[g, 1], 1] - xn[faces[g, 0], 1]
+    return tx * ux + ty * uy > SAME_PLANE * math.sqrt((tx * tx + ty * ty) * (ux * ux + uy * uy))
+
+
+@njit(cache=True, inline="always")
+def _node_side(p0, p1, xn, faces, node, f, g) -> float:
+    """(p - x_node) . (t_f + t_g) for the node shared by f (before it) and g (after it), unit
+    tangents t: < 0 on f's side, >= 0 on g's. Both faces call it with (f, g) in this order, so
+    they agree to the last bit."""
+    tx = xn[faces[f, 1], 0] - xn[faces[f, 0], 0]
+    ty = xn[faces[f, 1], 1] - xn[faces[f, 0], 1]
+    lt = math.sqrt(tx * tx + ty * ty)
+    ux = xn[faces[g, 1], 0] - xn[faces[g, 0], 0]
+    uy = xn[faces[g, 1], 1] - xn[faces[g, 0], 1]
+    lu = math.sqrt(ux * ux + uy * uy)
+    return (p0 - xn[node, 0]) * (tx / lt + ux / lu) + (p1 - xn[node, 1]) * (ty / lt + uy / lu)
+
+
 @njit(cache=True, inline="always")
 def _react_2d(f_nodes, xn, a, b, s, px, py, Fx, Fy, nx, ny, L):
     """The reaction -F of a force F on a particle at p from face (a, b): at its point q(s) with
@@ -317,6 +347,18 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             a = faces[f, 0]
             b = faces[f, 1]
             s, d, nx, ny, L = _project2(x[i, 0], x[i, 1], xn[a], xn[b])
+            # a node shared with a face on the same line: one decision for both faces, from
+            # the same numbers (the half-open test on s rounds differently on each side)
+            g = prev[f]
+            h = nxt[f]
+            if g >= 0 and -NODE_TOL < s < NODE_TOL and _same_line(xn, faces, g, f):
+                if _node_side(x[i, 0], x[i, 1], xn, faces, a, g, f) < 0.0:
+                    continue          # face g owns the node
+                s = max(s, 0.0)
+            elif h >= 0 and 1.0 - NODE_TOL < s < 1.0 + NODE_TOL and _same_line(xn, faces, f, h):
+                if _node_side(x[i, 0], x[i, 1], xn, faces, b, f, h) >= 0.0:
+                    continue          # face h owns the node
+                s = min(s, 1.0 - 1e-16)
             if s < 0.0:
                 _vertex_2d(i, f, a, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2, zeta_w,
                            a_out, f_nodes, stats, k_nodes, end_e)

@@ -323,3 +323,30 @@ def test_flat_free_end_of_a_thick_plate():
     r = math.hypot(0.0033 - e, 0.5 * hce)
     assert math.isclose(math.hypot(a[2, 0], a[2, 1]), w2 * (hce - r), rel_tol=1e-9)
     assert a[2, 0] > 0.0 and a[2, 1] < 0.0                 # off the edge, outward and down
+
+
+def test_2d_particle_at_a_shared_node_of_a_straight_chain_is_held_once():
+    """A straight chain of faces whose nodes have non-round coordinates: a particle right
+    over a node, or 1e-12 to 1e-9 along the line from it, gets the force of one face. The
+    half-open test on the segment parameter alone rounded differently on the two faces
+    (measured before: 7 of 7,000 such particles counted twice, 466 not at all)."""
+    rng = np.random.default_rng(5)
+    hc = 0.01
+    for _ in range(50):
+        nn = 9
+        s = np.sort(rng.uniform(0, 1, nn))
+        s[0], s[-1] = 0.0, 1.0
+        xn = pad(np.column_stack([s * 1.37 + 0.11, 0.013 + 0.07133 * s * 1.37]))
+        faces = np.column_stack([np.arange(nn - 1), np.arange(1, nn)])[:, ::-1].copy()
+        c = Contact(faces, 2, dx=2 * hc, h=0.013, c0=20.0)
+        t = xn[-1, :2] - xn[0, :2]
+        t /= np.linalg.norm(t)
+        nrm = np.array([-t[1], t[0]])  # the side the reversed faces push to
+        pts = [xn[k, :2] + off * t + 0.5 * hc * nrm for k in range(1, nn - 1)
+               for off in (-1e-9, -1e-12, 0.0, 1e-12, 1e-9)]
+        P = particles(np.array(pts))
+        a = np.zeros((len(pts), 3))
+        fn = np.zeros((nn, 3))
+        c.compute(P, xn, np.zeros_like(xn), a, fn, dt_cross=1e-4)
+        expect = c.omega ** 2 * 0.5 * hc  # one face: omega^2 (h_c - d) at d = h_c / 2
+        assert np.allclose(np.linalg.norm(a, axis=1), expect, rtol=1e-6)
