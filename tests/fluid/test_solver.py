@@ -159,3 +159,153 @@ def test_rebuild_margin_counts_the_acceleration():
     builds = S.search.builds
     S.step()
     assert S.search.builds == builds + 1
+
+
+def test_periodic_uniform_flow_stays_uniform():
+    """A fully periodic box moving at U: particles wrap, count and mass kept, flow unchanged."""
+    dx, L = 0.02, 0.4
+    P = new_particles(lattice((0, 0), (L, L), dx, 2), np.zeros((0, 3)))
+    n = P.n_local
+    P.rho[:n] = 1000.0
+    P.m[:n] = 1000.0 * dx * dx
+    P.v[:n, 0] = 0.5
+    cfg = FluidConfig(dim=2, dx=dx, c0=10.0, g=0.0, alpha=0.05, delta=0.1,
+                      periodic=[(0, 0.0, L), (1, 0.0, L)])
+    S = FluidSolver(cfg, P)
+    m0 = P.m[:n].sum()
+    while S.t < 1.0:  # more than one crossing of the box
+        S.step()
+    assert P.n_local == n and abs(P.m[:n].sum() - m0) < 1e-12 * m0
+    assert np.allclose(P.v[:n, 0], 0.5, atol=1e-9) and np.allclose(P.v[:n, 1], 0.0, atol=1e-9)
+    assert np.allclose(P.rho[:n], 1000.0, rtol=1e-9)
+    S.search.build(P)  # wrapped back into the box at each build
+    assert P.x[:n, 0].min() >= 0.0 and P.x[:n, 0].max() < L
+
+
+def test_moving_wall_follows_its_path():
+    from fluid.boundaries import Translation, Walls
+    cfg, P = tank(dx=0.05)
+    n = P.n_local
+    wall = P.kind[:n] == Kind.BOUNDARY
+    P.group[:n][wall] = 0
+    A, w = 0.01, 2.0
+    walls = Walls()
+    walls.add(0, Translation(lambda t: (A * np.sin(w * t), 0, 0), lambda t: (A * w * np.cos(w * t), 0, 0)))
+    S = FluidSolver(cfg, P, walls=walls)
+    for _ in range(50):
+        S.step()
+    n = P.n_local
+    wall = P.kind[:n] == Kind.BOUNDARY
+    assert np.allclose(P.x[:n][wall, 0] - P.x0[:n][wall, 0], A * np.sin(w * S.t), atol=1e-14)
+    assert np.allclose(P.v[:n][wall, 0], A * w * np.cos(w * S.t), atol=1e-14)
+
+
+def test_shepard_filter_keeps_uniform_density_and_smooths_noise():
+    dx, L = 0.02, 0.4
+    P = new_particles(lattice((0, 0), (L, L), dx, 2), np.zeros((0, 3)))
+    n = P.n_local
+    rng = np.random.default_rng(4)
+    P.m[:n] = 1000.0 * dx * dx
+    P.rho[:n] = 1000.0 * (1 + 0.01 * rng.standard_normal(n))
+    cfg = FluidConfig(dim=2, dx=dx, c0=10.0, g=0.0, alpha=0.0, shepard_every=1,
+                      periodic=[(0, 0.0, L), (1, 0.0, L)])
+    S = FluidSolver(cfg, P)
+    s0 = np.std(P.rho[:n])
+    S.step()
+    assert np.std(P.rho[:n]) < 0.5 * s0
+    assert abs(np.mean(P.rho[:n]) - 1000.0) < 1.0
+
+
+def test_density_diffusion_conserves_volume_and_smooths():
+    """delta-SPH (Molteni & Colagrossi 2009): sum_i V_i D_i = 0 (pairwise antisymmetric), and it
+    lowers a density bump; with g = 0 its hydrostatic correction vanishes."""
+    P = random_block(dim=2, n_side=20)
+    n = P.n_local
+    P.v[:n] = 0.0  # only the diffusion term is left in D rho / Dt
+    x_c = P.x[:n, :2].mean(axis=0)
+    bump = np.exp(-np.sum((P.x[:n, :2] - x_c) ** 2, axis=1) / (0.03**2))
+    P.rho[:n] = 1000.0 * (1 + 0.01 * bump)
+    cfg = FluidConfig(dim=2, dx=0.01, c0=20.0, g=0.0, delta=0.1)
+    FluidSolver(cfg, P)  # the first rates are computed on construction
+    V = P.m[:n] / P.rho[:n]
+    assert abs(np.sum(V * P.drho[:n])) < 1e-12 * np.sum(np.abs(V * P.drho[:n]))
+    peak = int(np.argmax(bump))
+    assert P.drho[peak] < 0.0  # the peak comes down
+    # without diffusion and at rest there is no rate at all
+    cfg0 = FluidConfig(dim=2, dx=0.01, c0=20.0, g=0.0, delta=0.0)
+    FluidSolver(cfg0, P)
+    assert np.all(P.drho[:n] == 0.0)
+
+
+def test_xsph_correction_conserves_momentum_and_smooths_velocity():
+    """XSPH (eq. 4): sum_i m_i dx_i = 0 and the correction points towards the neighbours' mean."""
+    P = random_block(dim=2, n_side=20, xsph=True)
+    n = P.n_local
+    cfg = FluidConfig(dim=2, dx=0.01, c0=20.0, g=0.0, xsph=0.5)
+    FluidSolver(cfg, P)
+    d = P.dx_xsph[:n]
+    assert np.all(np.abs((P.m[:n, None] * d).sum(axis=0)) < 1e-13 * np.abs(P.m[:n, None] * d).sum())
+    # a particle faster than its neighbours is slowed down: dx . (v_i - <v>) < 0 for most
+    vbar = P.v[:n].mean(axis=0)
+    assert np.mean(np.einsum("ij,ij->i", d, P.v[:n] - vbar) < 0) > 0.9
+
+
+@pytest.mark.parametrize("approach", [True, False])
+def test_artificial_viscosity_acts_on_approaching_pairs_only(approach):
+    """eq. 3: Pi_ij > 0 only when v_ij . x_ij < 0; it then pushes the pair apart symmetrically."""
+    dx = 0.01
+    pts = np.array([[0.0, 0.0, 0.0], [0.8 * dx, 0.0, 0.0]])
+    accs = []
+    for alpha in (0.0, 1.0):
+        P = new_particles(pts, np.zeros((0, 3)))
+        P.rho[:2] = 1000.0
+        P.m[:2] = 1000.0 * dx * dx
+        s = 1.0 if approach else -1.0
+        P.v[0, 0], P.v[1, 0] = 0.5 * s, -0.5 * s
+        FluidSolver(FluidConfig(dim=2, dx=dx, c0=20.0, g=0.0, alpha=alpha, beta=2.0 * alpha), P)
+        order = np.argsort(P.gid[:2])
+        accs.append(P.a[:2][order].copy())
+    extra = accs[1] - accs[0]
+    if approach:
+        assert extra[0, 0] < 0 and extra[1, 0] > 0           # pushed apart
+        assert abs(extra[0, 0] + extra[1, 0]) < 1e-12 * abs(extra[0, 0])  # equal masses: symmetric
+    else:
+        assert np.all(extra == 0.0)
+
+
+def test_wall_density_follows_the_fluid_only():
+    """Dynamic boundary particles (Crespo et al. 2007): a wall row's D rho/Dt sums over its fluid
+    neighbours only. Walls that deform among themselves (the wave floor, whose rows follow the
+    orbits of their own labels) would otherwise change their density with the truncated
+    kernel's divergence of their prescribed motion: the floor of stokes-73.5 reached 1175 kg/m^3
+    (480 kPa, hydrostatic 60 kPa) within 3 periods and set the time step."""
+    dx = 0.01
+    fluid = lattice((0, 0), (0.2, 0.1), dx, 2)
+    wall = lattice((0, -0.06), (0.2, 0.0), dx, 2)
+    P = new_particles(fluid, wall)
+    n = P.n_local
+    P.rho[:n] = 1000.0
+    P.m[:n] = 1000.0 * dx * dx
+    cfg = FluidConfig(dim=2, dx=dx, c0=20.0, g=0.0, delta=0.0)
+    S = FluidSolver(cfg, P)  # sorts the rows
+    w = np.nonzero(P.kind[:n] == Kind.BOUNDARY)[0]
+    f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
+    P.v[w, 0] = 0.5 * P.x[w, 1]  # the wall rows shear and stretch among themselves
+    P.v[w, 1] = 0.3 * P.x[w, 0]
+    S._continuity()
+    # wall rows far from the fluid (beyond the support 2h) have no rate at all ...
+    far = w[P.x[w, 1] < -2 * S.h - 1e-12]
+    assert len(far) > 0 and np.all(P.drho[far] == 0.0)
+    # ... the rows within reach of the fluid see the fluid's part of the field only
+    P.v[f, 0] = 0.5 * P.x[f, 1]
+    P.v[f, 1] = 0.3 * P.x[f, 0]
+    S._continuity()
+    near = np.setdiff1d(w, far)
+    assert np.max(np.abs(P.drho[near])) > 0.0  # the field has a divergence that the sums see
+    assert np.all(P.drho[far] == 0.0)
+    P.v[w] = 0.0
+    P.v[f] = 0.0
+    P.v[f, 1] = -0.1  # fluid moving down onto a fixed wall compresses the wall rows it reaches
+    S._continuity()
+    top = w[P.x[w, 1] > -dx]
+    assert np.all(P.drho[top] > 0.0) and np.all(P.drho[far] == 0.0)
