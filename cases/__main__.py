@@ -76,7 +76,9 @@ def main(argv=None) -> int:
                 print(f"error: {exc}", file=sys.stderr)
                 return 3
             except KeyboardInterrupt:
-                print(f"\ninterrupted: the run's record is in {out / 'summary.json'}", file=sys.stderr)
+                where = Path(out) / "summary.json"
+                print("\ninterrupted: " + (f"the run's record is in {where}" if where.exists()
+                                           else "before the run started, nothing written"), file=sys.stderr)
                 return 130
             counts = ", ".join(f"{summary[k]} {k}" for k in ("particles", "elements") if summary[k])
             print(f"{scene.name}: {counts}, {summary['ranks']} rank(s), {summary['steps']} steps, "

@@ -204,6 +204,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
                         output.save_npz(out / "last_good.npz", st)
                     message += f"; last good state written to {out / 'last_good.npz'}"
             phase[0] = "end"
+            sigint.check()  # a Ctrl-C while recording the last step
             if status == "completed" and hasattr(model, "finalize"):
                 model.finalize()  # a coupled model's ranks close their last exchange together
             progress.update(model, force=True)
@@ -225,6 +226,10 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
                         metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()} if whole else {}
                     metrics = _from_root(metrics)
     except BaseException as exc:  # Ctrl-C or a bug: keep the record of the run, then re-raise
+        if _world_size() > 1:
+            # the record needs collective calls (counts, gathers) that the other ranks, still
+            # stepping, will not make: re-raise at once so that abort_on_error ends every rank
+            raise
         progress.done()
         for s in series.values():
             s.close()

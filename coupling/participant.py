@@ -70,9 +70,10 @@ class Participant:
         return self._motion[0 if name == "Position" else 1, :self.n]
 
     def finalize(self) -> None:
-        """End of the run. The structure takes the fluid's last forces, which it would have
-        read at the start of its next window: on MPI they are a collective reduction, and the
-        fluid ranks wait in it until the structure joins."""
+        """End of the run. If the structure has not yet taken the fluid's last forces (it
+        takes them at the end of each window, coupling/coupled.py), it takes them now: on MPI
+        they are a collective reduction, and the fluid ranks wait in it until the structure
+        joins."""
         if self.initialized and self.name == "Structure" and not self._fresh_force:
             self._force_in = self.tr.forces(self._force_in, sender=False)
             self._fresh_force = True

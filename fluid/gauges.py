@@ -121,10 +121,10 @@ class Gauges:
         points are then also shifted by every periodic length, so that a gauge at a periodic
         face sees the rows across it."""
         reduce = reduce or (lambda a: a)
-        n_rows = P.n if n_rows is None else n_rows
         shifts = [np.zeros(3)]
-        if n_rows < P.n:
+        if n_rows is not None:  # owned rows only: the periodic images by shifted points
             shifts = periodic_shifts(getattr(search, "periodic", ()))
+        n_rows = P.n if n_rows is None else n_rows
         out: dict[str, float] = {}
         xs = search.gather(P.x)
         if self.pressure:

@@ -8,6 +8,7 @@ optional Shepard re-initialisation, the time-step controller and the stability g
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import asdict, dataclass, field
 
 import numba
@@ -56,7 +57,7 @@ class FluidConfig:
             raise ValueError(f"fluid option '{name}' = {getattr(self, name)!r}: allowed {allowed}")
         def finite(name):
             v = getattr(self, name)
-            return isinstance(v, (int, float)) and math.isfinite(v)
+            return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
 
         if self.dim not in (2, 3):
             bad("dim", "2 or 3")

@@ -210,3 +210,23 @@ def test_restart_elsewhere_lists_only_existing_frames(base, tmp_path):
                  if 'file="' in line]
         assert files and all((tmp_path / f).is_file() for f in files), (name, files)
         assert len(set(files)) == len(files)
+
+
+def test_unexpected_error_on_one_rank_ends_every_rank(tmp_path):
+    """Under mpiexec a rank that raises something other than a StabilityError must not wait
+    for the others in the run record's collective calls: every rank ends with its message."""
+    import shutil
+    import time
+    mpiexec = shutil.which("mpiexec", path=str(Path(sys.executable).parent)) or shutil.which("mpiexec")
+    if mpiexec is None:
+        pytest.skip("no mpiexec")
+    script = Path(__file__).with_name("mpi_cli_failure.py")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_NUM_THREADS="1", OMP_WAIT_POLICY="PASSIVE")
+    t0 = time.perf_counter()
+    r = subprocess.run([mpiexec, "-n", "2", sys.executable, str(script), "run", "dam-break", "--dx",
+                        "0.005715", "--out", str(tmp_path / "o"), "--quiet"], cwd=ROOT, env=env,
+                       capture_output=True, text=True, timeout=120)
+    wall = time.perf_counter() - t0
+    assert r.returncode != 0
+    assert "injected failure on rank 1" in r.stderr and "rank 1 of 2 failed" in r.stderr
+    assert wall < 60  # start-up and compilation included; it hung before

@@ -107,6 +107,10 @@ def test_bad_option_refused_with_its_name_nan_included(name, value):
         FluidConfig(**{name: value}).check()
 
 
+def test_numpy_scalars_are_numbers_too():
+    FluidConfig(dx=np.float32(0.01), c0=np.int64(20), alpha=np.float64(0.02)).check()
+
+
 def test_failed_step_keeps_the_clock_of_its_last_good_state():
     cfg, P = tank()
     S = FluidSolver(cfg, P)
