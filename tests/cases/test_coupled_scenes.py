@@ -2,7 +2,8 @@
 crossings, interface balance); plate-hydrostatic meets its deflection target at dx = 0.1, also with
 its side walls as structure faces (fixed or with prescribed motion);
 floating-box meets its heave-period target at dx = 0.025 (its draft target does not hold
-there: strict xfail); a rigid body entering water at 30 m/s stays bounded."""
+there: strict xfail), and its body moves by exactly the forces the fluid sends; a rigid body
+entering water at 30 m/s stays bounded."""
 import json
 
 import numpy as np
@@ -252,3 +253,35 @@ def test_floating_box_command_line_under_mpiexec(tmp_path):
     assert out[3]["steps"] == out[1]["steps"]
     d1, d3 = out[1]["metrics"]["draft"], out[3]["metrics"]["draft"]
     assert abs(d3 - d1) <= 1e-12 * abs(d1)
+
+
+def test_floating_box_takes_exactly_the_forces_the_fluid_sends():
+    """Newton's third law through the whole exchange: the contact's nodal reactions (which
+    balance the particles' contact forces, net_force_error) are what moves the body. Over
+    every window after the first (a half kick): m_b (v^{n+1/2} - v^{n-1/2}) = dt (sum F^n +
+    m_b g), one structure step per window here. Measured: 2.5e-13 relative at worst."""
+    sc = get("floating-box")
+    m = sc.build(sc.resolve({"dx": "0.05", "W": "1.2", "sponge": "0.3"}))
+    S = m.c.S
+    s = S.s
+    b = s.rigid_bodies[0]
+    solve = S.solve
+    rec = []
+
+    def recording(dt, F, K=None):
+        v0 = b.v.copy()
+        out = solve(dt, F, K)
+        rec.append((dt, F[:, :2].sum(axis=0).copy(), v0, b.v.copy(), S.substeps))
+        return out
+
+    S.solve = recording
+    for _ in range(60):
+        m.step()
+    g = np.asarray(s.gravity)[:2]
+    lift = 0.0
+    for dt, Fs, v0, v1, k in rec[1:]:
+        assert k == 1
+        rhs = dt * (Fs + b.mass * g)
+        assert np.abs(b.mass * (v1 - v0) - rhs).max() <= 1e-11 * np.abs(rhs).max()
+        lift = max(lift, Fs[1])
+    assert lift > 0.3 * b.mass * 9.81  # the water really carries the box
