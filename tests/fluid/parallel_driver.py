@@ -1,7 +1,8 @@
 """Runs under mpiexec for tests/fluid/test_parallel.py: python parallel_driver.py WHAT OUT [k=v ...].
 
 WHAT: dambreak (trajectories after a number of steps), periodic (migration through periodic
-faces), corners (halo copies against brute force), fail (a rank raises). Rank 0 writes OUT
+faces), corners (halo copies against brute force), fail (a rank raises), gauges (pressure
+gauges of the periodic box at its faces, OUT a JSON file; serial=1: one FluidSolver). Rank 0 writes OUT
 (.npz) with the gathered state in global-id order and the per-rank statistics.
 """
 from __future__ import annotations
@@ -67,8 +68,17 @@ def periodic_solver(opts):
     P.m[:n] = 1000.0 * dx * dx
     cfg = FluidConfig(dim=2, dx=dx, g=0.0, c0=10.0, alpha=0.1, delta=0.1,
                       periodic=[(0, 0.0, Lx), (1, 0.0, Ly)], skin=float(opts.get("skin", 0.4)))
+    gauges = None
+    if "gauges" in opts:  # pressure gauges on and near the periodic faces and corners
+        from fluid.gauges import Gauges, PressureGauge
+        pts = [(0.0, 0.0), (0.0, 0.5 * Ly), (0.5 * Lx, 0.0), (0.99 * Lx, 0.5 * Ly), (0.5 * Lx, 0.5 * Ly)]
+        gauges = Gauges(pressure=[PressureGauge(f"p{k}", (px, py, 0.0), radius=2.0 * cfg.h)
+                                  for k, (px, py) in enumerate(pts)], h=cfg.h, dim=2)
+    if opts.get("serial"):
+        from fluid.solver import FluidSolver
+        return FluidSolver(cfg, P, gauges=gauges)
     return ParallelSolver(cfg, P, comm=comm, replicated=True, method=opts.get("method", "rcb"),
-                          threshold=float(opts.get("threshold", 0.1)))
+                          threshold=float(opts.get("threshold", 0.1)), gauges=gauges)
 
 
 def check_corners(S, out):
@@ -131,6 +141,15 @@ def main():
             if comm.rank == int(opts.get("rank", 1)) and k == 3:
                 raise RuntimeError(f"injected failure on rank {comm.rank} at step {S.steps}")
             S.step()
+        return
+    if what == "gauges":  # the periodic box's gauges after some steps (serial=1: FluidSolver)
+        S = periodic_solver(dict(opts, gauges="1"))
+        for _ in range(steps):
+            S.step()
+        g = S.sample_gauges()
+        if comm.rank == 0:
+            with open(out, "w") as f:
+                json.dump(g, f)
         return
     S = dam_break_solver(opts) if what == "dambreak" else periodic_solver(opts)
     if "load" in opts:

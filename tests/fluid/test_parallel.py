@@ -236,3 +236,19 @@ def test_wave_scene_on_several_ranks_matches_serial(tmp_path, ranks):
         q = np.loadtxt(tmp_path / "ser" / name, delimiter=",", skiprows=1)
         assert p.shape == q.shape and p.shape[0] >= 7
         assert np.allclose(p, q, rtol=1e-9, atol=1e-9), name
+
+
+@pytest.mark.parametrize("ranks", [2, 3])
+def test_gauges_at_periodic_faces_on_several_ranks_match_serial(tmp_path, ranks):
+    """Pressure gauges on the faces and at the corner of a doubly periodic box whose faces are
+    split between ranks: the kernel sums over each rank's owned rows reach the rows across a
+    face through the gauge's shifted points (a 1-rank serial solver sums the periodic images)."""
+    steps = ["steps=10"]
+    mpirun(1, DRIVER, "gauges", tmp_path / "s.json", "serial=1", *steps)
+    mpirun(ranks, DRIVER, "gauges", tmp_path / "p.json", *steps)
+    gs = json.loads((tmp_path / "s.json").read_text())
+    gp = json.loads((tmp_path / "p.json").read_text())
+    assert set(gs) == set(gp) == {f"p{k}" for k in range(5)}
+    assert len({round(v, 6) for v in gs.values()}) > 1  # the pressures differ: a real check
+    for k, v in gs.items():
+        assert gp[k] == pytest.approx(v, rel=1e-8, abs=1e-8), k
