@@ -217,6 +217,26 @@ def _face_bbox_grid(xn, faces, nf, k, pad, lo, inv_cell, ncell, start, items, fi
     return total
 
 
+@njit(cache=True)
+def _node_bbox(xn, nodes, lo, hi):
+    """Bounding box of the nodes ``nodes`` of xn into lo, hi (3,)."""
+    for d in range(3):
+        lo[d] = 1e300
+        hi[d] = -1e300
+    for a in nodes:
+        for d in range(3):
+            lo[d] = min(lo[d], xn[a, d])
+            hi[d] = max(hi[d], xn[a, d])
+
+
+@njit(cache=True)
+def _max_per_cell(start, nct):
+    mx = 0
+    for c in range(nct):
+        mx = max(mx, start[c + 1] - start[c])
+    return mx
+
+
 class FaceGrid:
     """Uniform grid over the faces' bounding boxes (inflated by ``pad``); buffers are kept
     between builds and grown only when the faces need more room."""
@@ -229,12 +249,19 @@ class FaceGrid:
         self.start = np.zeros(2, dtype=np.int64)
         self.fill = np.zeros(1, dtype=np.int64)
         self.used = np.unique(self.faces)
+        self._lo, self._hi = np.zeros(3), np.zeros(3)
+        self.max_per_cell = 0  # the most faces in one cell (sizes the 3D candidate scratch)
 
     def build(self, xn3: np.ndarray, dim: int) -> None:
         f = self.faces
-        used = xn3[self.used] if f.size else np.zeros((1, 3))
-        lo = used.min(axis=0) - self.pad - 1e-12
-        hi = used.max(axis=0) + self.pad + 1e-12
+        lo, hi = self._lo, self._hi
+        if f.size:
+            _node_bbox(xn3, self.used, lo, hi)
+        else:
+            lo[:] = 0.0
+            hi[:] = 0.0
+        lo -= self.pad + 1e-12
+        hi += self.pad + 1e-12
         if not hasattr(self, "cell0"):  # the typical face size, from the first build
             seg = np.linalg.norm(xn3[f[:, 1]] - xn3[f[:, 0]], axis=1) if f.size else np.ones(1)
             self.cell0 = max(float(np.median(seg)), 2.0 * self.pad, 1e-12)
@@ -258,6 +285,7 @@ class FaceGrid:
             self.items = np.zeros(int(total * 1.5) + 16, dtype=np.int64)
             _face_bbox_grid(xn3, f, len(f), self.k, self.pad, lo, 1.0 / cell, ncell,
                             self.start, self.items, self.fill)
+        self.max_per_cell = _max_per_cell(self.start, nct)
         self.lo, self.inv_cell, self.ncell = lo, 1.0 / cell, ncell
 
 
@@ -497,7 +525,7 @@ SAME_PLANE = 1.0 - 1e-6   #: u_f . u_g above this: faces f, g are one surface at
 
 @njit(cache=True)
 def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, zeta_w,
-               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, k_nodes):
+               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, k_nodes, ci, cr):
     """Penalty node-to-triangle contact; as penalty_2d with barycentric weights. The force is
     along n and p - q is along n, so force and moment are conserved without a couple.
 
@@ -512,16 +540,16 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
     dmax = 0.0
     behind = 0
     fsum = 0.0
-    maxc = 0
-    for c in range(ncell[0] * ncell[1] * ncell[2]):
-        maxc = max(maxc, start[c + 1] - start[c])
-    cf = np.empty(maxc, np.int64)          # candidates of one particle: face,
-    cw = np.empty((maxc, 3))               # barycentric weights,
-    cu = np.empty((maxc, 3))               # push direction sgn n,
-    cd = np.empty(maxc)                    # gap,
-    cs = np.empty((maxc, 3), np.int64)     # support (node ids, -1: not in it),
-    cn = np.empty(maxc, np.int64)          # support size,
-    cb = np.empty(maxc, np.bool_)          # behind a one-sided face
+    # candidates of one particle (scratch of at least FaceGrid.max_per_cell rows, kept by
+    # the caller): ci = (face, support node ids with -1 where not in it, support size),
+    # cr = (barycentric weights, push direction sgn n, gap, 1 if behind a one-sided face)
+    cf = ci[:, 0]
+    cs = ci[:, 1:4]
+    cn = ci[:, 4]
+    cw = cr[:, 0:3]
+    cu = cr[:, 3:6]
+    cd = cr[:, 6]
+    cb = cr[:, 7]
     for i in range(r0, r1):
         if kind[i] != FLUID:
             continue
@@ -577,7 +605,7 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             cu[nc, 1] = sgn * ny
             cu[nc, 2] = sgn * nz
             cd[nc] = d
-            cb[nc] = behind_face
+            cb[nc] = 1.0 if behind_face else 0.0
             ns = 0
             for k in range(3):
                 if cw[nc, k] > BARY_TOL:
@@ -612,7 +640,7 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             wa = cw[j, 0]
             wb = cw[j, 1]
             wc = cw[j, 2]
-            if cb[j]:
+            if cb[j] != 0.0:
                 behind += 1
             delta = hc - cd[j]
             vr = 0.0
@@ -643,6 +671,14 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
     stats[1] = max(stats[1], dmax)
     stats[2] += behind
     stats[3] += fsum
+
+
+@njit(cache=True)
+def _rows_by_gid(gid, n, row_of_gid):
+    """row_of_gid[gid of row i] = i for the local rows, -1 for every other id."""
+    row_of_gid[:] = -1
+    for i in range(n):
+        row_of_gid[gid[i]] = i
 
 
 @njit(cache=True)
@@ -906,6 +942,7 @@ class Contact:
         n_nodes = int(self.faces.max()) + 1 if nf else 0
         self.node_mass = np.full(n_nodes, np.inf) if node_mass is None else np.asarray(node_mass, dtype=float)
         self.grid = FaceGrid(self.faces, self.hc + 1e-12)
+        self._ci, self._cr = np.zeros((0, 5), np.int64), np.zeros((0, 8))  # penalty_3d scratch
         # face neighbours along 2D chains (vertex regions): prev[f] ends where f starts
         self.prev = np.full(nf, -1, dtype=np.int64)
         self.nxt = np.full(nf, -1, dtype=np.int64)
@@ -1016,14 +1053,16 @@ class Contact:
                        self.w2, self.zeta_w, g.lo, g.inv_cell, g.ncell, g.start, g.items, a_out, f_nodes,
                        self.stats, self.prev, self.nxt, k_nodes, self.end_e)
         else:
+            if self._ci.shape[0] < g.max_per_cell:
+                self._ci = np.zeros((2 * g.max_per_cell, 5), np.int64)
+                self._cr = np.zeros((2 * g.max_per_cell, 8))
             penalty_3d(P.x, P.v, P.m, P.kind, r0, r1, xn3, vn3, self.faces, self.two_sided, self.hc, self.depth,
                        self.w2, self.zeta_w, g.lo, g.inv_cell, g.ncell, g.start, g.items, a_out, f_nodes,
-                       self.stats, k_nodes)
+                       self.stats, k_nodes, self._ci, self._cr)
         if self.completion is not None:
             self._complete(P, xn3, vn3, a_out, f_nodes, r0, r1, dt_cross)
         if self.ties is not None and len(self.ties[0]):
-            self.row_of_gid[:] = -1
-            self.row_of_gid[P.gid[:n]] = np.arange(n)
+            _rows_by_gid(P.gid, n, self.row_of_gid)
             tg, tf, ts, td = self.ties
             tied_2d(P.x, P.v, P.m, self.row_of_gid, r0, r1, tg, tf, ts, td, xn3, vn3, self.faces,
                     self.w2, self.zeta_w, a_out, f_nodes, k_nodes)
