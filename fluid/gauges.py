@@ -56,6 +56,26 @@ def _gauge_sums(q, start, rows, x, p, m, rho, kind, n_rows, kernel_id, h, s, fil
         den[g] = b
 
 
+def _point(name: str, p) -> np.ndarray:
+    """A gauge point as a (3,) array; a NaN or infinite one is refused (it would find no row
+    and read 0 Pa, or no level)."""
+    q = np.asarray(p, dtype=float)
+    if q.shape != (3,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"gauge '{name}': point {p!r} must be 3 finite coordinates (x, y, z) [m]")
+    return q
+
+
+def _wrap(pts: np.ndarray, periodic) -> np.ndarray:
+    """Points outside a periodic box moved into it by whole periods, as the neighbour search
+    wraps particles (in place; points inside keep their bits)."""
+    for a, lo, hi in periodic:
+        x = pts[:, a]
+        out = (x < lo) | (x > hi)
+        if out.any():
+            x[out] = lo + np.mod(x[out] - lo, hi - lo)
+    return pts
+
+
 @dataclass
 class PressureGauge:
     name: str
@@ -86,15 +106,20 @@ class Gauges:
         if len(set(names)) != len(names):
             raise ValueError(f"gauge names must be unique, got {names}")
         for g in self.pressure:
-            if not g.radius > 0:
-                raise ValueError(f"pressure gauge '{g.name}': radius {g.radius!r} must be > 0 m")
+            if not (g.radius > 0 and math.isfinite(g.radius)):
+                raise ValueError(f"pressure gauge '{g.name}': radius {g.radius!r} must be a finite number > 0 m")
+            if g.path is None:
+                _point(g.name, g.point)
         for g in self.level:
             d = np.asarray(g.direction, dtype=float)
-            if not (g.length > 0 and np.linalg.norm(d) > 0):
-                raise ValueError(f"level gauge '{g.name}': needs length > 0 and a non-zero direction")
+            if not (g.length > 0 and math.isfinite(g.length) and np.linalg.norm(d) > 0
+                    and np.all(np.isfinite(d)) and d.shape == (3,)):
+                raise ValueError(f"level gauge '{g.name}': needs a finite length > 0 and a non-zero "
+                                 f"finite direction (x, y, z), got {g.length!r} and {g.direction!r}")
+            _point(g.name, g.base)
 
     def points(self, t: float) -> np.ndarray:
-        return np.array([g.position(t) for g in self.pressure]).reshape(-1, 3)
+        return np.array([_point(g.name, g.position(t)) for g in self.pressure]).reshape(-1, 3)
 
     def _sums(self, pts, radius, h, fill_mode, P, search, xs, n_rows, shifts):
         """Partial sums over rows j < n_rows of the points pts and of their images pts + S
@@ -121,24 +146,29 @@ class Gauges:
         points are then also shifted by every periodic length, so that a gauge at a periodic
         face sees the rows across it."""
         reduce = reduce or (lambda a: a)
-        shifts = [np.zeros(3)]
-        if n_rows is not None:  # owned rows only: the periodic images by shifted points
-            shifts = periodic_shifts(getattr(search, "periodic", ()))
-        n_rows = P.n if n_rows is None else n_rows
+        periodic = getattr(search, "periodic", ())
+        own = (P.n_local if n_rows is None else n_rows, periodic_shifts(periodic))
+        # every row and its ghost images: the images are the rows within r_c of a periodic
+        # face at the last build, moved up to skin/2 since, so they hold every row within
+        # r_c - skin/2 of a point in the box; a wider gauge sums owned rows at shifted points
+        every = (P.n, [np.zeros(3)])
+        wide = search.rc - 0.5 * search.skin
+        mode = (lambda radius: own) if n_rows is not None else \
+            (lambda radius: own if periodic and radius > wide else every)
         out: dict[str, float] = {}
         xs = search.gather(P.x)
         if self.pressure:
-            q = self.points(t)
+            q = _wrap(self.points(t), periodic)
             nd = np.zeros(2 * len(self.pressure))
             for k, (g, qg) in enumerate(zip(self.pressure, q)):
                 num, den = self._sums(qg[None, :], g.radius, 0.5 * g.radius, False, P, search,
-                                      xs, n_rows, shifts)
+                                      xs, *mode(g.radius))
                 nd[2 * k], nd[2 * k + 1] = num[0], den[0]
             nd = reduce(nd)
             for k, g in enumerate(self.pressure):
                 out[g.name] = float(nd[2 * k] / nd[2 * k + 1]) if nd[2 * k + 1] > 0 else 0.0
-        fill = lambda pts: reduce(self._sums(pts, 2.0 * self.h, self.h, True, P, search, xs,
-                                             n_rows, shifts)[0])
+        fill = lambda pts: reduce(self._sums(_wrap(pts, periodic), 2.0 * self.h, self.h, True,
+                                             P, search, xs, *mode(2.0 * self.h))[0])
         for g in self.level:
             out[g.name] = self.level_of(g, fill)
         return out

@@ -489,7 +489,8 @@ class ParallelSolver(FluidSolver):
         rows = np.arange(self.rank, n, self.ranks)
         sub = {k: (v[rows] if k.startswith("p_") else v) for k, v in st.items()}
         super().load_state(sub)
-        self.search.decomposed = False  # new cuts from the loaded positions at the next build
+        # new cuts from the loaded positions at the next build, unless the caller gave them
+        self.search.decomposed = self._decomp_given
 
     def gathered_particles(self) -> Particles | None:
         """Every particle in one serial Particles object on rank 0 (None elsewhere). Collective."""

@@ -84,10 +84,27 @@ class FluidConfig:
             bad("xsph", "in [0, 1]")
         if not self.dt_floor < 1.0:
             bad("dt_floor", "in (0, 1): a fraction of the first time step")
+        # an int or a float would pass 'steps % N == 0' in other ways: -1 every step, 2.5 every
+        # 5 steps, NaN never
+        if not (isinstance(self.shepard_every, numbers.Integral) and not isinstance(self.shepard_every, bool)
+                and self.shepard_every >= 0):
+            bad("shepard_every", "an integer >= 0 (0: off)")
         for entry in self.periodic:
-            if len(entry) != 3 or int(entry[0]) not in range(self.dim) or not entry[2] > entry[1]:
+            ok = len(entry) == 3 and isinstance(entry[0], numbers.Integral) and entry[0] in range(self.dim)
+            if not (ok and all(isinstance(v, numbers.Real) and math.isfinite(v) for v in entry[1:])
+                    and entry[2] > entry[1]):
                 raise ValueError(f"fluid option 'periodic' entry {entry!r}: allowed (axis, lo, hi) "
-                                 f"with axis in 0..{self.dim - 1} and hi > lo")
+                                 f"with the integer axis in 0..{self.dim - 1} and finite hi > lo")
+        if self.domain is not None:
+            # three bounds per side (the guard reads x, y and z), +-inf for none; a NaN bound
+            # would fail no comparison and so guard nothing
+            try:
+                lo, hi = (np.asarray(b, dtype=float) for b in self.domain)
+            except (TypeError, ValueError):
+                lo = hi = np.zeros(0)
+            if not (lo.shape == hi.shape == (3,) and not np.isnan(lo).any()
+                    and not np.isnan(hi).any() and np.all(lo < hi)):
+                bad("domain", "((lo x, y, z), (hi x, y, z)) with lo < hi, no NaN (-inf/inf: unbounded)")
 
     @property
     def h(self) -> float:
@@ -301,12 +318,14 @@ class FluidSolver:
         cfg, P = self.cfg, self.P
         dt = self.dt
         half = 0.5 * dt
+        # first, so that a step stopped anywhere (in the list build too, which reorders and
+        # migrates rows) leaves the state it started from
+        self._keep_good()
         # a row moves dt (v + dt a/2 + dx_xsph) in this step; the lists must still hold then
         vmax, amax, xmax = self._max_motion()
         if self.search.needs_rebuild(P, margin=dt * (2.0 * vmax + 0.5 * dt * amax + xmax)):
             self._rebuild()
         n = P.n_local
-        self._keep_good()
         integrator.kick(P.v, P.a, P.kind, n, half)                                 # 1
         integrator.drift(P.x, P.v, self._dx_xsph, P.kind, n, dt, cfg.xsph > 0)      # 2
         self.walls.move(P, self.t + dt)
@@ -339,25 +358,29 @@ class FluidSolver:
 
     # -- stability guard --------------------------------------------------------------------
     def _keep_good(self) -> None:
-        n = self.P.n_local
-        if self._last_good is None or self._last_good["x"].shape[0] != n:
-            self._last_good = {k: getattr(self.P, k)[:n].copy() for k in ("x", "v", "rho", "a", "drho")}
+        """Copy every array of the local rows (a list build in the step reorders rows; the
+        drift reads dx_xsph): the state the step starts from, whole."""
+        P = self.P
+        n = P.n_local
+        lg = self._last_good
+        if lg is None or lg["gid"].shape[0] != n or len(lg) != len(P.names):
+            self._last_good = {k: getattr(P, k)[:n].copy() for k in P.names}
         else:
-            for k, arr in self._last_good.items():
-                np.copyto(arr, getattr(self.P, k)[:n])
+            for k, arr in lg.items():
+                np.copyto(arr, getattr(P, k)[:n])
         self._last_good_t, self._last_good_steps, self._last_good_dt = self.t, self.steps, self.dt
 
     def last_good_state(self) -> dict:
         """The state at the start of the last step (what a failed step started from)."""
-        st = self.P.state()
-        st.update(t=np.array(self.t), steps=np.array(self.steps), dt=np.array(self.dt),
-                  dt_first=np.array(self.dt_first))
-        if self._last_good is not None:
-            for k, arr in self._last_good.items():
-                st["p_" + k] = arr.copy()
+        if self._last_good is None:  # no step since the start or a load_state
+            st = self.P.state()
+            st.update(t=np.array(self.t), steps=np.array(self.steps), dt=np.array(self.dt))
+        else:
+            st = {"p_" + k: arr.copy() for k, arr in self._last_good.items()}
             # the clock of the same moment (the failed step may have advanced steps and dt)
             st.update(t=np.array(self._last_good_t), steps=np.array(self._last_good_steps),
                       dt=np.array(self._last_good_dt))
+        st["dt_first"] = np.array(self.dt_first)
         return st
 
     def _fail(self, i: int, what: str) -> None:
@@ -437,6 +460,8 @@ class FluidSolver:
         self.dt = float(st["dt"])
         self.dt_first = float(st["dt_first"])
         self.search.x_build = np.zeros((0, 3))  # forces a rebuild before the next step
+        if self.cfg.xsph > 0:
+            self._dx_xsph = self.P.dx_xsph  # a larger state grew the arrays (the next step reads it first)
         self._alloc_scratch()
         self._last_good = None
 

@@ -176,7 +176,7 @@ def main():
             masses.append(S.mass())
     wall = time.perf_counter() - t0
     info = {"n0": n0, "m0": m0, "counts": counts, "masses": masses, "wall": wall,
-            "ekin": S.kinetic_energy(), "builds": S.search.builds,
+            "ekin": S.kinetic_energy(), "builds": S.search.builds, "cuts": S.decomp.cut.tolist(),
             "gauges": S.sample_gauges() if S.gauges is not None else {}}
     save(out, S, info)
 

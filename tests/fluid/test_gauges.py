@@ -78,3 +78,78 @@ def test_gauges_at_a_periodic_face_same_in_a_distributed_solver():
     assert abs(gs["level0"] - H) < 0.5 * dx and abs(gs["level2"] - H) < 0.5 * dx
     for k in gs:
         assert gp[k] == pytest.approx(gs[k], rel=1e-9, abs=1e-9), k
+
+
+def test_wide_gauges_and_gauges_outside_a_periodic_box():
+    """Serial gauges summed the periodic images (ghost rows), which hold only the rows within
+    r_c of a face: a gauge wider than r_c at the face missed rows across it (2536 Pa instead
+    of 2475 Pa here), and a point outside the box found nothing (0 Pa, no level). Both must
+    read the brute-force sum over every periodic image, as the distributed solver does."""
+    from fluid.kernels import sigma, w
+
+    dx, H, L = 0.05, 0.4, 1.0
+    cfg = FluidConfig(dim=2, dx=dx, c0=20.0, periodic=[(0, 0.0, L)])
+    pts = {"wide_face": ((0.0, 0.15, 0.0), 4 * cfg.h), "wide_in": ((0.3, 0.15, 0.0), 4 * cfg.h),
+           "beyond_hi": ((1.3, 0.15, 0.0), 2 * cfg.h), "below_lo": ((-0.7, 0.15, 0.0), 2 * cfg.h)}
+
+    def solver(cls, **kw):
+        P = new_particles(lattice((0, 0), (L, H), dx, 2),
+                          box_walls((0, 0), (L, 0.6), dx, 2, 3, sides=[(1, 0)]))
+        initialise(P, dx, 1, cfg.g, TAIT, cfg.rho0, cfg.c0, cfg.gamma, 2)
+        n = P.n_local
+        P.rho[:n] *= 1 + 0.01 * np.sin(2 * np.pi * P.x[:n, 0] / L)  # p varies along the period
+        gauges = Gauges(pressure=[PressureGauge(k, p, radius=r) for k, (p, r) in pts.items()],
+                        level=[LevelGauge("level_out", (L + 0.3, 0.0, 0.0), (0, 1, 0), 0.6),
+                               LevelGauge("level_in", (0.3, 0.0, 0.0), (0, 1, 0), 0.6)],
+                        h=cfg.h, dim=2)
+        return cls(cfg, P, gauges=gauges, **kw)
+
+    ser = solver(FluidSolver)
+    gs = ser.sample_gauges()
+    P = ser.P
+    n = P.n_local
+    for name, (p, r) in pts.items():  # brute force over the rows and their images x +- L
+        hg = 0.5 * r
+        s = sigma(0, 2, hg)
+        num = den = 0.0
+        for j in range(n):
+            for shift in (-L, 0.0, L):
+                d = np.hypot(p[0] - P.x[j, 0] - shift, p[1] - P.x[j, 1])
+                wj = w(0, d / hg, s) * P.m[j] / P.rho[j]
+                num += P.p[j] * wj
+                den += wj
+        assert gs[name] == pytest.approx(num / den, rel=1e-12), name
+    assert gs["beyond_hi"] == pytest.approx(gs["below_lo"], rel=1e-12) and gs["beyond_hi"] > 0
+    assert gs["level_out"] == pytest.approx(gs["level_in"], rel=1e-12)
+    assert abs(gs["level_out"] - H) < 0.5 * dx
+
+    pytest.importorskip("mpi4py")
+    from mpi4py import MPI
+
+    from fluid.parallel import ParallelSolver
+
+    gp = solver(ParallelSolver, comm=MPI.COMM_SELF).sample_gauges()
+    for k in gs:
+        assert gp[k] == pytest.approx(gs[k], rel=1e-9), k
+
+
+@pytest.mark.parametrize("gauge", [
+    PressureGauge("nan_point", (np.nan, 0.1, 0.0), 0.05),   # read 0 Pa
+    PressureGauge("inf_radius", (0.5, 0.1, 0.0), np.inf),   # OverflowError in the search
+    PressureGauge("xy_only", (0.5, 0.1), 0.05),
+    LevelGauge("nan_base", (np.nan, 0.0, 0.0), (0, 1, 0), 0.5),
+    LevelGauge("inf_length", (0.5, 0.0, 0.0), (0, 1, 0), np.inf)])
+def test_non_finite_gauges_refused_with_their_name(gauge):
+    with pytest.raises(ValueError, match=gauge.name):
+        Gauges(pressure=[gauge] if isinstance(gauge, PressureGauge) else [],
+               level=[gauge] if isinstance(gauge, LevelGauge) else [], h=0.01, dim=2)
+
+
+def test_a_path_leaving_the_reals_is_refused_when_sampled():
+    dx = 0.05
+    P = new_particles(lattice((0, 0), (0.5, 0.3), dx, 2), box_walls((0, 0), (0.5, 0.5), dx, 2, 3))
+    cfg = FluidConfig(dim=2, dx=dx, c0=20.0)
+    g = Gauges(pressure=[PressureGauge("p", (0, 0, 0), 0.1, path=lambda t: (0.25, np.nan, 0.0))], h=cfg.h)
+    S = FluidSolver(cfg, P, gauges=g)
+    with pytest.raises(ValueError, match="'p'"):
+        S.sample_gauges()

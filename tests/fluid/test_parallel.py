@@ -166,6 +166,20 @@ def test_restart_on_another_rank_count(tmp_path):
         assert np.max(np.abs(cont[f] - full[f])) <= 1e-10 * max(1.0, np.max(np.abs(full[f])))
 
 
+def test_restart_keeps_the_given_cuts(tmp_path):
+    """A solver given its decomposition (cut at 0.6 a, no rebalance) that loads a state kept
+    those cuts until load_state; then its next list build cut at the particles' median."""
+    rf = tmp_path / "state.npz"
+    opts = dict(cuts=0.6 * A, threshold=1e9)
+    full = driver(2, "dambreak", tmp_path / "a.npz", steps=4, restart_at=2, restart_file=rf, **opts)
+    cont = driver(2, "dambreak", tmp_path / "b.npz", steps=2, load=rf, **opts)
+    assert json.loads(str(full["info"]))["cuts"] == [0.6 * A]
+    assert json.loads(str(cont["info"]))["cuts"] == [0.6 * A]
+    assert int(cont["steps"]) == 4
+    for f in ("p_x", "p_v", "p_rho"):  # canonical sums: bit for bit with the uninterrupted run
+        assert np.array_equal(cont[f], full[f]), f
+
+
 def test_a_failing_rank_ends_every_rank_with_its_message(tmp_path):
     t0 = time.perf_counter()
     r = mpirun(3, DRIVER, "fail", tmp_path / "f.npz", "rank=1", timeout=60, check=False)

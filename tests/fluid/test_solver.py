@@ -107,6 +107,23 @@ def test_bad_option_refused_with_its_name_nan_included(name, value):
         FluidConfig(**{name: value}).check()
 
 
+@pytest.mark.parametrize("name, value", [
+    ("shepard_every", -1), ("shepard_every", 2.5), ("shepard_every", math.nan),  # every step / every 5 / never
+    ("domain", ((math.nan, -1.0, -1.0), (2.0, 2.0, 2.0))),  # a NaN bound guards nothing
+    ("domain", ((0.0, 0.0, 0.0), (-1.0, 1.0, 1.0))),         # every particle outside at once
+    ("domain", ((0.0, 0.0), (1.0, 1.0))),                    # the guard reads z past the end
+    ("periodic", [(0.7, 0.0, 1.0)]),                         # taken as axis 0
+    ("periodic", [(0, 0.0, math.inf)])])                     # positions wrapped by mod inf
+def test_bad_shepard_domain_and_periodic_refused(name, value):
+    with pytest.raises(ValueError, match=f"'{name}'"):
+        FluidConfig(**{name: value}).check()
+
+
+def test_unbounded_domain_axes_and_integer_options_pass():
+    FluidConfig(shepard_every=np.int64(3), periodic=[(np.int64(0), 0, 1.0)],
+                domain=((-1.0, -np.inf, -1), (2, np.inf, 1))).check()
+
+
 def test_numpy_scalars_are_numbers_too():
     FluidConfig(dx=np.float32(0.01), c0=np.int64(20), alpha=np.float64(0.02)).check()
 
@@ -122,6 +139,68 @@ def test_failed_step_keeps_the_clock_of_its_last_good_state():
         S.step()
     good = S.last_good_state()
     assert int(good["steps"]) == 1 and float(good["t"]) == t1 and float(good["dt"]) == dt1
+
+
+def xsph_periodic_solver():
+    P = random_block(dim=2, n_side=16, xsph=True)
+    cfg = FluidConfig(dim=2, dx=0.01, c0=20.0, g=0.0, alpha=0.1, xsph=0.5, periodic=[(0, 0.0, 0.16)])
+    return FluidSolver(cfg, P)
+
+
+def test_last_good_state_is_the_whole_state_the_step_started_from():
+    """With XSPH the drift reads dx_xsph of the step before: the last good state must hold
+    that one too (it held the failed step's), so that it continues as the state itself."""
+    S = xsph_periodic_solver()
+    for _ in range(5):
+        S.step()
+    start = S.P.state()
+    builds = S.search.builds
+    S.step()
+    assert S.search.builds == builds  # the same rows in the same order
+    good = S.last_good_state()
+    assert sorted(k for k in good if k.startswith("p_")) == sorted(start)
+    for k in ["p_dx_xsph"] + list(start):  # the one the restarted drift reads first
+        assert np.array_equal(good[k], start[k]), k
+
+
+def test_last_good_state_of_a_step_stopped_in_its_list_build():
+    """A step stopped (Ctrl-C, an error) in its list build, after the rows were reordered:
+    the last good state must still be one state, row by row (it mixed the rows' gid, mass and
+    kind in the new order with positions and velocities in the old one)."""
+    S = xsph_periodic_solver()
+    for _ in range(3):
+        S.step()
+    start = S.P.state()
+    clock = (S.t, S.steps, S.dt)
+
+    def stop(P):
+        raise KeyboardInterrupt
+
+    S.search.x_build = np.zeros((0, 3))  # this step rebuilds (as after a restart file)
+    S.walls.reindex = stop                # called after the rows were sorted by cell
+    with pytest.raises(KeyboardInterrupt):
+        S.step()
+    assert not np.array_equal(S.P.gid[: S.P.n_local], start["p_gid"])  # rows were reordered
+    good = S.last_good_state()
+    for k in start:
+        assert np.array_equal(good[k], start[k]), k
+    assert (float(good["t"]), int(good["steps"]), float(good["dt"])) == clock
+
+
+def test_a_larger_state_loaded_is_read_from_its_own_arrays():
+    """load_state of more rows than the solver holds grows the particle arrays: the first
+    step's motion bound read dx_xsph from the old, shorter array (past its end)."""
+    big = xsph_periodic_solver()
+    st = big.state()
+    n = len(st["p_gid"])
+    st["p_dx_xsph"][:] = 0.0
+    st["p_dx_xsph"][n - 1] = (0.0, 123.0, 0.0)  # a row past the small solver's capacity
+    P = random_block(dim=2, n_side=12, xsph=True)
+    small = FluidSolver(FluidConfig(dim=2, dx=0.01, c0=20.0, g=0.0, alpha=0.1, xsph=0.5,
+                                    periodic=[(0, 0.0, 0.16)]), P)
+    assert P.capacity < n
+    small.load_state(st)
+    assert small._max_motion()[2] == 123.0
 
 
 def test_hook_accelerations_enter_the_force_limit():
