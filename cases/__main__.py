@@ -14,8 +14,17 @@ def _parse_sets(items) -> dict:
         if "=" not in item:
             raise ConfigError(f"--set expects key=value, got {item!r}")
         k, v = item.split("=", 1)
-        out[k.strip().replace("-", "_")] = v.strip()
+        _put(out, k.strip().replace("-", "_"), v.strip(), f"--set {item}")
     return out
+
+
+def _put(values: dict, key: str, value: str, given: str) -> None:
+    """values[key] = value, refusing a second, different value of the same parameter (which
+    one was meant is not for the program to guess)."""
+    if key in values and values[key] != value:
+        raise ConfigError(f"parameter '{key}': value {value!r} ({given}) differs from {values[key]!r} "
+                          f"given elsewhere on the command line; allowed: one value per parameter")
+    values[key] = value
 
 
 def main(argv=None) -> int:
@@ -26,7 +35,8 @@ def main(argv=None) -> int:
     sh.add_argument("scene")
     r = sub.add_parser("run", help="run a scene")
     r.add_argument("scene")
-    r.add_argument("--out", default=None, help="output folder (default runs/SCENE)")
+    r.add_argument("--out", default=None,
+                   help="output folder (default runs/SCENE; with --restart the restart file's folder)")
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="set a parameter (repeatable)")
     r.add_argument("--dx", default=None, help="particle spacing [m] (same as --set dx=...)")
     r.add_argument("--t-end", default=None, help="end time [s] (same as --set t_end=...)")
@@ -63,10 +73,15 @@ def main(argv=None) -> int:
             from .runner import RunFailed, run
             values = _parse_sets(args.set)
             if args.dx is not None:
-                values["dx"] = args.dx
+                _put(values, "dx", args.dx.strip(), f"--dx {args.dx}")
             if args.t_end is not None:
-                values["t_end"] = args.t_end
-            out = Path(args.out or f"runs/{scene.name}")
+                _put(values, "t_end", args.t_end.strip(), f"--t-end {args.t_end}")
+            if args.out is not None:
+                out = Path(args.out)
+            elif args.restart is not None:  # a continued run goes on in its own folder
+                out = Path(args.restart).parent
+            else:
+                out = Path(f"runs/{scene.name}")
             if args.canonical:
                 import os
                 os.environ["FLUID_CANONICAL"] = "1"  # read by every ParallelSolver (fluid/parallel.py)
@@ -98,8 +113,13 @@ def main(argv=None) -> int:
             text = args.dx if args.dx is not None else args.values
             if text is not None:
                 values = [v.strip() for v in text.split(",")]
-            report(scene, values, _parse_sets(args.set), Path(args.out or f"runs/report-{scene.name}"),
-                   rerun=args.rerun)
+            out = Path(args.out or f"runs/report-{scene.name}")
+            try:
+                report(scene, values, _parse_sets(args.set), out, rerun=args.rerun)
+            except KeyboardInterrupt:
+                print(f"\ninterrupted: the finished runs in {out} are kept; the same command resumes "
+                      f"(it reuses them)", file=sys.stderr)
+                return 130
             return 0
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -14,7 +14,8 @@ Each run goes to ``OUT/[VARIANT_]PARAM_VALUE``. A folder that already holds a fi
 an interrupted report resumes where it stopped, and a long run made with ``cases run`` can be
 moved into the report's folder. The code is compared too (the summary's ``code`` digest,
 cases/provenance.py): a run made by other code, or by a version that did not record one, is
-run again. ``rerun=True`` (``--rerun``) runs everything again regardless.
+run again. ``rerun=True`` (``--rerun``) runs everything again regardless. Before the first run
+that is timed, a few untimed steps of the cheapest one (``_warm_up``) pay numba's first-use cost.
 """
 from __future__ import annotations
 
@@ -113,11 +114,15 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     total = len(plan)
+    warm = False
     for k, (vname, val, settings, tag) in enumerate(plan, 1):
         s = None if rerun else _finished(scene, settings, out / tag)
         if s is not None:
             print(f"{tag}: reused the finished run in {out / tag}", flush=True)
         else:
+            if not warm:
+                _warm_up(scene, plan, param, out)
+                warm = True
             print(f"{tag}: running ({k} of {total}; progress on stderr)", flush=True)
             try:
                 s = run(scene, settings, out / tag)
@@ -142,6 +147,28 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
         (out / "report.png").unlink(missing_ok=True)  # an earlier report's plot is not this one
     print(f"report: {out.resolve()} ({', '.join(written)})")
     return rows
+
+
+WARM_UP = ".warm-up"
+
+
+def _warm_up(scene, plan, param: str, out: Path) -> None:
+    """A few steps of the cheapest planned run (largest dx, else smallest value) before the
+    first timed one, in a scratch folder that is removed: the first use of each numba kernel
+    in a process compiles it (or loads it from numba's cache), seconds to tens of seconds
+    that would otherwise count in the first run's wall_s and bend the error-time plot."""
+    import shutil
+    vals = [v for _, v, _, _ in plan]
+    cheapest = max(vals) if param == "dx" else min(vals)
+    settings = next(st for _, v, st, _ in plan if v == cheapest)
+    folder = out / WARM_UP
+    try:
+        run(scene, {**settings, "max_steps": 3, "output_dt": 0.0, "restart_dt": 0.0, "progress_s": 0.0},
+            folder, quiet=True)
+    except Exception:  # noqa: BLE001 - a failing setting fails again, with its message, when timed
+        pass
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def format_table(rows, param: str, metric_names) -> str:

@@ -9,7 +9,9 @@ error writes a summary with status "interrupted" or "failed" and the error, and 
 the last step's end (or last_good.npz when stopped inside a step), then re-raises. A finished
 run's summary has status "completed"; the summary of an earlier run in ``out`` is removed at
 the start. ``restart`` continues a saved state: only run-control parameters (RUN_PARAMS: t_end,
-intervals, max_steps) may then differ from the saved ones.
+intervals, max_steps) may then differ from the saved ones, and not to an end the state is past.
+config.json and the summary name the run (``run_id``, kept by a continuation): a continuation
+keeps the earlier ParaView frames only in a folder whose config.json names its run.
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ import signal
 import sys
 import threading
 import time
+import uuid
 import zipfile
 from pathlib import Path
 
@@ -79,16 +82,23 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         restart: str | Path | None = None, quiet: bool = False) -> dict:
     """Run ``scene`` with parameter ``values`` into ``out``; returns the summary dict."""
     values = dict(values or {})
-    state = None
+    state = saved = None
+    run_id = uuid.uuid4().hex[:16]  # names this run's records (config.json, summary, restarts)
     if restart is not None:
         state = _load_restart(Path(restart))
         saved = json.loads(str(state["r_config"]))
         if saved.get("scene") != scene.name:
             raise ConfigError(f"restart file {restart} is of scene '{saved.get('scene')}', not '{scene.name}'")
         values = _restart_values(scene, saved.get("parameters", {}), values, restart)
+        run_id = saved.get("run_id") or run_id  # a continued run is the same run
     cfg = scene.resolve(values)
+    if state is not None and "r_clock" in state:  # older restart files: checked once loaded
+        _check_continuation(cfg, saved, *(float(v) for v in state["r_clock"]), restart)
     out = Path(out)
     root = _is_root()
+    # a restart into the folder of the run it continues keeps that run's ParaView frames; any
+    # other folder (another run's, or a new one) gets only the frames written from now on
+    same_run = state is not None and _continues_folder(out, saved, restart)
     if root:
         if out.exists() and not out.is_dir():
             raise ConfigError(f"output folder {out} is an existing file, not a folder")
@@ -104,7 +114,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         raise ConfigError(f"scene '{scene.name}' cannot be restarted here (restart of coupled runs under "
                           f"mpiexec is not implemented): restart_dt must be 0 (is {cfg['restart_dt']!r}) "
                           f"and no --restart")
-    config = {"scene": scene.name, "parameters": cfg}
+    config = {"scene": scene.name, "parameters": cfg, "run_id": run_id}
     if root:
         output.write_json(out / "config.json", config)
 
@@ -113,13 +123,15 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     next_sample = next_frame = next_restart = 0.0
     if state is not None:
         model.load_state({k[2:]: v for k, v in state.items() if k.startswith("m_")})
+        if "r_clock" not in state:
+            _check_continuation(cfg, saved, float(model.t), float(model.steps), restart)
         next_sample, next_frame, next_restart = (float(v) for v in state["r_next"])
         rec = json.loads(str(state["r_series"]))
         if root:
             for name, cols in rec.items():
                 series[name] = output.CsvSeries(out / name, rows={c: np.asarray(v) for c, v in cols.items()})
             for name, entries in json.loads(str(state["r_pvd"])).items():
-                pvd[name] = output.PvdSeries(out, name, entries=[tuple(e) for e in entries])
+                pvd[name] = output.PvdSeries(out, name, entries=[tuple(e) for e in entries] if same_run else None)
 
     t_end = cfg["t_end"]
     max_steps = cfg["max_steps"]
@@ -143,6 +155,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     def save_restart(path):
         st = {"m_" + k: v for k, v in model.state().items()}
         st["r_next"] = np.array([next_sample, next_frame, next_restart])
+        st["r_clock"] = np.array([float(model.t), float(model.steps)])  # checked before a continuation's build
         st["r_config"] = np.array(json.dumps(config, default=output._jsonable))
         st["r_series"] = np.array(json.dumps({n: {c: v for c, v in s.data.items()} for n, s in series.items()}))
         st["r_pvd"] = np.array(json.dumps({n: p.entries for n, p in pvd.items()}))
@@ -163,6 +176,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             "t": float(model.t),
             "wall_s": time.perf_counter() - t_wall0,
             "code": code,
+            "run_id": run_id,
             "metrics": metrics,
         }
         if root:
@@ -288,6 +302,36 @@ def _restart_values(scene: Scene, saved: dict, values: dict, restart) -> dict:
                 f"with --restart only the run-control parameters may change: {', '.join(RUN_CONTROL)}")
         merged[key] = new
     return merged
+
+
+def _check_continuation(cfg: dict, saved: dict, t_saved: float, steps_saved: float, restart) -> None:
+    """Refuse an end the saved state is already past: ``t_end`` before its time (unless it is
+    the saved run's own t_end, which its last step may overshoot) or ``max_steps`` below its
+    step count; such a run would take no step and record the saved state as this one's end."""
+    old = saved.get("parameters", {})
+    t_end, eps = cfg["t_end"], 1e-9 * max(cfg["t_end"], 1e-30)
+    if t_end < t_saved - eps and t_end != old.get("t_end"):
+        raise ConfigError(
+            f"parameter 't_end': value {t_end!r} is before the time of the saved state in {restart} "
+            f"(t = {t_saved:.9g} s); allowed: t_end >= {t_saved:.9g}")
+    steps = int(steps_saved)
+    if 0 < cfg["max_steps"] < steps:
+        raise ConfigError(
+            f"parameter 'max_steps': value {cfg['max_steps']!r} is below the {steps} steps of the saved "
+            f"state in {restart}; allowed: 0 (no limit) or max_steps >= {steps}")
+
+
+def _continues_folder(out: Path, saved: dict, restart) -> bool:
+    """Whether ``out`` holds the records of the run that wrote the restart file: its
+    config.json names the same run (older restart files, without a run id: the restart file
+    lies in ``out``)."""
+    rid = saved.get("run_id")
+    if rid is None:
+        return Path(restart).resolve().parent == out.resolve()
+    try:
+        return json.loads((out / "config.json").read_text()).get("run_id") == rid
+    except (OSError, ValueError, AttributeError):
+        return False
 
 
 def _world_size() -> int:

@@ -1,0 +1,176 @@
+"""Edges of the run contract: a continuation whose end the saved state is already past, where a
+continued run writes and which frames its .pvd lists, a parameter given two values, and the
+first timed run of a report (numba's first-use cost)."""
+import json
+import os
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import meshio
+import pytest
+
+from cases.report import WARM_UP, report
+from cases.runner import run
+from cases.scene import ConfigError
+from cases.scenes import get
+from cases.scenes.hydrostatic import Hydrostatic
+
+ROOT = Path(__file__).resolve().parents[2]
+BASE = {"dx": 0.05, "t_end": 0.05, "restart_dt": 0.02, "output_dt": 0.02, "progress_s": 0.0}
+
+
+def cli(*args, cwd=ROOT):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "cases", *args], cwd=cwd, capture_output=True,
+                          text=True, timeout=120, env=env)
+
+
+def one_error_line(r):
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in r.stderr, r.stderr
+    return lines[0]
+
+
+def pvd_frames(folder, name="particles"):
+    root = ET.parse(folder / f"{name}.pvd").getroot()
+    return [(float(e.get("timestep")), folder / e.get("file")) for e in root.iter("DataSet")]
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    """A finished hydrostatic run whose restart file holds its state at t = 0.04 (of 0.05)."""
+    out = tmp_path_factory.mktemp("saved")
+    summary = run(get("hydrostatic"), BASE, out, quiet=True)
+    return out, summary
+
+
+def test_restart_refuses_an_end_the_saved_state_is_past(saved, tmp_path):
+    """--t-end before the saved state's time (or max_steps below its steps) would take no step
+    and record the saved state as the end of a run to an earlier time: refused before work."""
+    out, full = saved
+    with pytest.raises(ConfigError, match=r"'t_end': value 0\.01 is before .* allowed: t_end >= 0\.04"):
+        run(get("hydrostatic"), {"t_end": "0.01"}, tmp_path / "a", restart=out / "restart.npz", quiet=True)
+    with pytest.raises(ConfigError, match=r"'max_steps': value 2 is below the \d+ steps .* allowed"):
+        run(get("hydrostatic"), {"max_steps": "2"}, tmp_path / "a", restart=out / "restart.npz", quiet=True)
+    assert not (tmp_path / "a").exists()
+    line = one_error_line(cli("run", "hydrostatic", "--restart", str(out / "restart.npz"), "--t-end", "0.01",
+                              "--out", str(tmp_path / "c")))
+    assert "'t_end'" in line and "0.01" in line and "allowed" in line
+    assert not (tmp_path / "c").exists()
+    # the saved run's own end (and any later one) continues
+    s = run(get("hydrostatic"), {"t_end": "0.05"}, tmp_path / "b", restart=out / "restart.npz", quiet=True)
+    assert s["status"] == "completed" and s["steps"] == full["steps"] and s["run_id"] == full["run_id"]
+
+
+def test_restart_without_out_continues_in_the_restart_files_folder(tmp_path):
+    """`run SCENE --restart DIR/restart.npz` goes on in DIR (README), not in runs/SCENE, where
+    it replaced the records of whatever run was there."""
+    other = cli("run", "hydrostatic", "--dx", "0.1", "--t-end", "0.02", "--quiet", cwd=tmp_path)
+    assert other.returncode == 0, other.stderr
+    default = tmp_path / "runs" / "hydrostatic"
+    before = (default / "summary.json").read_text()
+    args = [f"{k}={v}" for k, v in BASE.items() if k != "t_end"]
+    r = cli("run", "hydrostatic", "--t-end", "0.05", "--out", "A", *sum((["--set", a] for a in args), []),
+            "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    r = cli("run", "hydrostatic", "--restart", "A/restart.npz", "--t-end", "0.06", "--quiet", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert str((tmp_path / "A").resolve()) in r.stdout
+    assert (default / "summary.json").read_text() == before  # the other run's record is untouched
+    s = json.loads((tmp_path / "A" / "summary.json").read_text())
+    assert s["status"] == "completed" and s["t"] >= 0.06 - 1e-12 and s["parameters"]["t_end"] == 0.06
+    times = [t for t, _ in pvd_frames(tmp_path / "A")]
+    assert times[0] == 0.0 and times == sorted(times) and times[-1] >= 0.06 - 1e-9
+
+
+def test_restart_into_another_runs_folder_lists_only_its_own_frames(saved, tmp_path):
+    """A folder holding another run's frames under the same file names: the continued run's
+    .pvd must not list them as its own earlier frames (they are of another spacing)."""
+    out, full = saved
+    B = tmp_path / "B"
+    other = run(get("hydrostatic"), {"dx": 0.1, "t_end": 0.06, "output_dt": 0.02, "progress_s": 0.0}, B,
+                quiet=True)
+    assert other["particles"] != full["particles"]
+    s = run(get("hydrostatic"), {"t_end": "0.06"}, B, restart=out / "restart.npz", quiet=True)
+    frames = pvd_frames(B)
+    assert frames and all(f.is_file() for _, f in frames)
+    counts = {len(meshio.read(f).points) for _, f in frames}
+    assert counts == {s["particles"]}, counts
+    assert frames[0][0] >= 0.04 - 1e-9  # only what this continuation wrote here
+    # continued in its own folder, the run keeps its earlier frames
+    A = tmp_path / "A"
+    run(get("hydrostatic"), BASE, A, quiet=True)
+    run(get("hydrostatic"), {"t_end": "0.06"}, A, restart=A / "restart.npz", quiet=True)
+    frames = pvd_frames(A)
+    assert frames[0][0] == 0.0 and len(frames) >= 4 and all(f.is_file() for _, f in frames)
+    assert len({f for _, f in frames}) == len(frames)
+
+
+def test_a_parameter_given_two_values_is_refused(tmp_path):
+    for args in (["--dx", "0.05", "--set", "dx=0.04"], ["--set", "c0=30", "--set", "c0=40"],
+                 ["--t-end", "0.01", "--set", "t-end=0.02"]):
+        line = one_error_line(cli("run", "hydrostatic", "--set", "output_dt=0", *args,
+                                  "--out", str(tmp_path / "o"), "--quiet"))
+        key = args[-1].split("=")[0].replace("-", "_")
+        a, b = (x.split("=")[-1] for x in (args[1], args[-1]))
+        assert f"'{key}'" in line and a in line and b in line and "one value" in line, line
+        assert not (tmp_path / "o").exists()
+    r = cli("run", "hydrostatic", "--dx", "0.1", "--set", "dx=0.1", "--t-end", "0.01", "--set", "output_dt=0",
+            "--out", str(tmp_path / "same"), "--quiet")
+    assert r.returncode == 0, r.stderr  # the same value twice is no conflict
+
+
+class SlowFirstStep(Hydrostatic):
+    """The hydrostatic tank whose first step in the process takes 1.5 s longer, as the first
+    call of a numba kernel does while it compiles."""
+
+    def __init__(self):
+        self.first, self.builds = True, 0
+
+    def build(self, cfg):
+        self.builds += 1
+        model = super().build(cfg)
+        step = model.step
+
+        def slow():
+            if self.first:
+                self.first = False
+                time.sleep(1.5)
+            step()
+        model.step = slow
+        return model
+
+
+def test_report_first_timed_run_is_not_charged_the_first_use_cost(tmp_path, capsys):
+    sc = SlowFirstStep()
+    fixed = {"t_end": "0.02", "output_dt": "0"}
+    rows = report(sc, [0.1, 0.05], fixed, tmp_path)
+    assert [r["value"] for r in rows] == [0.1, 0.05]
+    assert rows[0]["wall_s"] < 1.0, rows  # the coarse run takes milliseconds
+    assert not (tmp_path / WARM_UP).exists()
+    builds = sc.builds
+    capsys.readouterr()
+    report(sc, [0.1, 0.05], fixed, tmp_path)  # everything reused: nothing run, no warm-up
+    assert capsys.readouterr().out.count("reused") == 2 and sc.builds == builds
+
+
+def test_interrupted_report_says_how_to_resume(tmp_path, capsys, monkeypatch):
+    """Ctrl-C in `cases report` ends like one in `cases run`: a line saying what is kept and
+    exit code 130, not a traceback."""
+    import cases.report
+    from cases.__main__ import main
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cases.report, "report", interrupted)
+    try:
+        rc = main(["report", "hydrostatic", "--dx", "0.1", "--out", str(tmp_path / "r")])
+    except KeyboardInterrupt:
+        pytest.fail("the KeyboardInterrupt escaped main (a traceback for the user)")
+    assert rc == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and str(tmp_path / "r") in err and "resumes" in err
