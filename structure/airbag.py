@@ -41,6 +41,7 @@ class Airbag:
         self.nodes, inv = np.unique(self.faces, return_inverse=True)
         self._faces_local = np.ascontiguousarray(inv.reshape(self.faces.shape), dtype=np.int64)
         self._f_unit = np.zeros(3 * self.nodes.size)
+        self._x_local = np.zeros((self.nodes.size, 3))  # the bag's node positions (refresh)
         self.R_gas = check_range(own, "R_gas", R_gas, 0.0, None, lo_open=True)
         self.T = check_range(own, "T", T, 0.0, None, lo_open=True)
         self.p_ambient = check_range(own, "p_ambient", p_ambient, 0.0, None)
@@ -77,11 +78,12 @@ class Airbag:
         over the faces: the nodal forces of a unit pressure, scaled by p - p_ambient)."""
         fu = self._f_unit
         fu[:] = 0.0
-        V, A = kernels.pressure_forces(self._faces_local, np.ascontiguousarray(x[self.nodes]), 1.0, fu, 3)
+        np.take(x, self.nodes, axis=0, out=self._x_local, mode="clip")  # unbuffered: no allocation
+        V, A = kernels.pressure_forces(self._faces_local, self._x_local, 1.0, fu, 3)
         self._dV = V - self.V if math.isfinite(self.V) else 0.0
         self.V, self.area = V, A
         self.p = self.m * self.R_gas * self.T / V
-        f.reshape(-1, ndn)[self.nodes, :3] += (self.p - self.p_ambient) * fu.reshape(-1, 3)
+        kernels.scatter_add_scaled(self.nodes, fu, self.p - self.p_ambient, f, ndn)
 
     def update_gas(self, t: float, dt: float):
         """Gas mass (and temperature) over dt with the current volume change."""

@@ -373,13 +373,22 @@ def pressure_forces(faces, x, dp, f, ndn):
 
 
 @njit(cache=True)
+def scatter_add_scaled(nodes, f_local, scale, f, ndn):
+    """f[ndn * nodes[k] + i] += scale * f_local[3 k + i], i < 3 (gathered nodal forces back
+    into the global vector, in place)."""
+    for k in range(nodes.shape[0]):
+        for i in range(3):
+            f[ndn * nodes[k] + i] += scale * f_local[3 * k + i]
+
+
+@njit(cache=True)
 def central_difference(v, x, th, R, a_force, m, free, alpha, hk, dt, dim, du):
     """Central-difference (leap-frog) step, Belytschko, Liu & Moran, "Nonlinear Finite
     Elements for Continua and Structures", box 6.1:
 
     1. v(n+1/2) = [(1 - alpha hk/2) v(n-1/2) + hk f(n)/m] / (1 + alpha hk/2)
-       (mass-proportional damping alpha [1/s] per DOF, time-centred; hk = dt, or dt/2 on
-       the first step where v(0) is given); v = 0 where fixed;
+       (mass-proportional damping alpha [1/s] per DOF, time-centred; hk = t(n+1/2) - t(n-1/2) =
+       (dt(n-1) + dt(n)) / 2, or dt/2 on the first step where v(0) is given); v = 0 where fixed;
     2. du = dt v(n+1/2); x(n+1) = x(n) + du (translations);
     3. rotations: 2D th += du_thz; 3D R <- exp(skew(du_th)) R (spatial angular velocity;
        isotropic nodal rotary inertia, so no gyroscopic term).
@@ -408,13 +417,18 @@ def central_difference(v, x, th, R, a_force, m, free, alpha, hk, dt, dim, du):
 
 @njit(cache=True)
 def energy_step(m_ke, v_old, v, alpha, free, first, hk, a_force, m, f_damp, du_prev,
-                f_ext_prev, f_ext, f_react_prev, f_react, f_dmp_prev, f_dmp):
+                f_ext_prev, f_ext, f_react_prev, f_react, f_dmp_prev, f_dmp, wb):
     """Energy terms of one central-difference step at t(n).
 
     KE = sum m v(n-1/2) v(n+1/2) / 2 (first step: m v(0)^2 / 2) - with the strain energy it
-    is exactly conserved by central difference for an undamped linear system;
+    is exactly conserved by central difference for an undamped linear system. After a
+    change of step size, wb = dt(n-1) / (dt(n-1) + dt(n)) != 1/2, the velocity at t(n) is
+    interpolated in time, vb = (1 - wb) v(n-1/2) + wb v(n+1/2), and KE = m (vb^2 - (v(n+1/2)
+    - v(n-1/2))^2 / 4) / 2 (the same as the product for wb = 1/2, exact in free fall);
     reactions of prescribed DOFs r = m (v+ - v-) / hk - a_force;
-    damping force f_dmp = f_damp (stiffness part) - alpha m (v- + v+) / 2;
+    damping force f_dmp = f_damp (stiffness part) - alpha m (v- + v+) / 2, the alpha part on
+    integrated DOFs only (free > 0: on a prescribed DOF it is not applied, the reaction
+    takes its place);
     work over the last step by the trapezoidal rule, dW = du(n-1) . (F(n-1) + F(n)) / 2.
     Writes f_react and f_dmp; returns (KE, dW_ext (external + reactions), dW_damp dissipated).
     """
@@ -426,13 +440,22 @@ def energy_step(m_ke, v_old, v, alpha, free, first, hk, a_force, m, f_damp, du_p
             ke += 0.5 * m_ke[i] * v_old[i] * v_old[i]
             vm = v_old[i]
         else:
-            ke += 0.5 * m_ke[i] * v_old[i] * v[i]
+            if wb == 0.5:
+                ke += 0.5 * m_ke[i] * v_old[i] * v[i]
+            else:
+                vb = (1.0 - wb) * v_old[i] + wb * v[i]
+                dv = 0.5 * (v[i] - v_old[i])
+                ke += 0.5 * m_ke[i] * (vb * vb - dv * dv)
             vm = 0.5 * (v_old[i] + v[i])
-        if free[i] < 0.0 and m_ke[i] > 0.0:
+        fr = free[i]
+        if fr < 0.0 and m_ke[i] > 0.0:
             f_react[i] = m[i] * (v[i] - v_old[i]) / hk - a_force[i]
         else:
             f_react[i] = 0.0
-        f_dmp[i] = f_damp[i] - alpha[i] * m_ke[i] * vm
+        if fr > 0.0:
+            f_dmp[i] = f_damp[i] - alpha[i] * m_ke[i] * vm
+        else:  # prescribed / fixed: central_difference applies no alpha term there
+            f_dmp[i] = f_damp[i]
         if not first:
             dwe += 0.5 * du_prev[i] * (f_ext_prev[i] + f_react_prev[i] + f_ext[i] + f_react[i])
             dwd -= 0.5 * du_prev[i] * (f_dmp_prev[i] + f_dmp[i])

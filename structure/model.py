@@ -10,10 +10,12 @@ One step (``advance(dt)``), from x(n), v(n-1/2):
    i.e. -beta K v(n-1/2) in the corotated frames;
 4. rigid bodies: resultant force and torque of their nodes plus the body's gravity
    mass * g at its CG (its nodes' lumped masses feel none), kick and drift
-   (``rigid.RigidBody``); their nodes get the secant velocity to their new positions;
+   (``rigid.RigidBody``; its mass-proportional damping dissipates into W_damp); their
+   nodes get the secant velocity to their new positions;
 5. prescribed motion sets v(n+1/2) of its DOFs;
 6. central difference (``kernels.central_difference``) with the mass-proportional damping
-   (Rayleigh alpha and nodal damping) time-centred;
+   (Rayleigh alpha and nodal damping) time-centred; the velocity kick spans
+   t(n+1/2) - t(n-1/2) = (dt(n-1) + dt(n)) / 2, so the step size may change between steps;
 7. energy account at t(n) (``EnergyAccount``), gas update of airbags, t += dt.
 
 The energy balance is   KE + IE - KE0 - IE0 - W_ext + W_damp = 0   (to O(dt^2)), with KE the
@@ -268,6 +270,10 @@ class Structure:
         self._check_open()
         for k in self._sel(nodes):
             for d in self._dof_index(dofs):
+                if self.free[self.ndn * k + d] < 0.0:  # fixing would silently drop the prescription
+                    raise StructureInputError(f"Structure.fix: node {int(k)} DOF {_DOF_NAMES[self.dim][d]} is "
+                                              f"prescribed; allowed: DOFs not prescribed (a prescription "
+                                              f"given after fix() overrides it)")
                 self.free[self.ndn * k + d] = 0.0
 
     def prescribe(self, nodes, dofs, fn: Callable[[float], float], kind: str = "displacement"):
@@ -334,6 +340,10 @@ class Structure:
         self._stable = None
 
     def add_rayleigh_damping(self, alpha: float, beta: float, t_start: float = 0.0, t_end: float = math.inf):
+        """Rayleigh damping C = alpha M + beta K (alpha [1/s], beta [s], both >= 0; a zero
+        coefficient adds no window) for t_start <= t < t_end."""
+        check_range("Structure.add_rayleigh_damping", "alpha", alpha, 0.0, None)
+        check_range("Structure.add_rayleigh_damping", "beta", beta, 0.0, None)
         if alpha > 0:
             self.add_damping("mass", alpha, t_start, t_end)
         if beta > 0:
@@ -365,10 +375,21 @@ class Structure:
     def add_airbag(self, faces, name: str = "airbag", **gas) -> Airbag:
         """Control-volume airbag on a closed outward face set (name or (nf, 3) array); keyword
         arguments as :class:`structure.airbag.Airbag`."""
+        self._check_open()  # finalize() starts the gas (initial volume and mass)
         if self.dim != 3:
             raise StructureInputError("Structure.add_airbag: airbags need a 3D mesh")
-        f = self.mesh.face_sets[faces] if isinstance(faces, str) else np.asarray(faces)
+        if isinstance(faces, str):
+            if faces not in self.mesh.face_sets:
+                raise StructureInputError(f"Structure.add_airbag: field 'faces' = {faces!r} is no face set; known: "
+                                          f"{', '.join(sorted(self.mesh.face_sets)) or 'none'}")
+            f = self.mesh.face_sets[faces]
+        else:
+            f = np.asarray(faces)
         bag = Airbag(f, name=name, **gas)
+        if bag.faces.min() < 0 or bag.faces.max() >= self.n_nodes:
+            bad = bag.faces[(bag.faces < 0) | (bag.faces >= self.n_nodes)][0]
+            raise StructureInputError(f"Structure.add_airbag '{name}': field 'faces' references node {int(bad)}; "
+                                      f"allowed: 0..{self.n_nodes - 1}")
         self.airbags.append(bag)
         return bag
 
@@ -607,7 +628,11 @@ class Structure:
             fd[:] = 0.0
         np.subtract(self.f_ext, self.f_int, out=self.a_force)
         self.a_force += fd
-        h = 0.5 * dt if first else dt  # v(1/2) = v(0) + dt/2 a(0)
+        # velocity kick over t(n+1/2) - t(n-1/2) = (dt(n-1) + dt(n)) / 2 (Belytschko et al.,
+        # box 6.1: a changing step, e.g. the sub-steps of a variable fluid step); the first
+        # step kicks v(1/2) = v(0) + dt/2 a(0)
+        h = 0.5 * dt if first else 0.5 * (self._dt_prev + dt)
+        wb = 0.5 if first or dt == self._dt_prev else self._dt_prev / (self._dt_prev + dt)
         if first:  # v(0) of prescribed DOFs consistent with the prescription
             for nodes, i, idx, fn, kind in self.prescribed:
                 if kind == "velocity":
@@ -616,11 +641,15 @@ class Structure:
                     self.v[idx] = (np.asarray(fn(dt)) - np.asarray(fn(0.0))) / dt
         np.copyto(self.v_old, self.v)
         # 4: rigid bodies
+        self._wb = wb
         for b in self.rigid_bodies:
             if not first:  # work of the body's gravity over the last step (as the nodes' du_prev)
                 self.W_ext += b.mass * float(self.gravity @ (b.x - b._x_prev))
             b._x_prev = b.x.copy()
+            p_prev = b.p_damp
             self._body_step(b, h, dt)
+            if not first:  # its damping, dissipated over the last step (trapezoidal rule)
+                self.W_damp -= 0.5 * self._dt_prev * (p_prev + b.p_damp)
         # 5: prescribed motion
         for nodes, i, idx, fn, kind in self.prescribed:
             if kind == "velocity":
@@ -636,7 +665,7 @@ class Structure:
         ke, dwe, dwd = kernels.energy_step(self.m_ke, self.v_old, self.v, self.alpha, self.free, first, h,
                                            self.a_force, self.m, fd, self.du_prev, self.f_ext_prev,
                                            self.f_ext, self.f_react_prev, self.f_react,
-                                           self.f_dmp_prev, self.f_dmp)
+                                           self.f_dmp_prev, self.f_dmp, wb)
         for b in self.rigid_bodies:
             ke += b._ke
         ie = 0.0
@@ -685,7 +714,7 @@ class Structure:
         b.alpha = float(a.max()) if a.size else 0.0
         b.kick(h, F, tau)
         Q_old = b.rotation()
-        b._ke = b.kinetic_energy_step(self._first)
+        b._ke = b.kinetic_energy_step(self._first, self._wb)
         b.drift(dt)
         Q_new = b.rotation()
         xn = b.x + b.r0 @ Q_new.T
@@ -848,6 +877,10 @@ class Structure:
         return s
 
     def load_state(self, s: dict[str, np.ndarray]):
+        """Restore a ``state()`` on the same model, built and finalized as the saved one."""
+        if not self.finalized:
+            raise StructureInputError("Structure.load_state: call finalize() first (with the safety of the "
+                                      "saved run), then load the state")
         self.x[:] = s["x"]
         self.v[:] = s["v"]
         self.th[:] = s["th"]

@@ -14,7 +14,10 @@ nodes): with the force F and torque tau about the centre of gravity at t(n),
            small angle. Each sub-rotation is exact, keeps the quaternion unit and the spatial
            angular momentum exactly; the energy error is bounded (symplectic) and O((omega h)^4).
 
-Mass-proportional damping alpha (if any) is applied time-centred, as for the nodes.
+Mass-proportional damping alpha (if any) is applied time-centred, as for the nodes: force
+-alpha m (v(n-1/2) + v(n+1/2)) / 2, torque -alpha (L(n-1/2) + L(n+1/2)) / 2; its power at
+t(n), P = -alpha (m |v_m|^2 + L_m . omega(L_m)), is ``p_damp`` (the structure integrates it
+into the dissipated work by the trapezoidal rule).
 """
 from __future__ import annotations
 
@@ -165,6 +168,7 @@ class RigidBody:
                                       f"entries; allowed: finite, positive definite")
         self.nodes = np.zeros(0, dtype=np.int64) if nodes is None else np.asarray(nodes, dtype=np.int64)
         self.alpha = 0.0  # mass-proportional damping [1/s], set by the structure's windows
+        self.p_damp = 0.0  # power of the damping force and torque at the last kick [W] (<= 0)
         if dim == 3:
             I = np.array(inertia, dtype=float)
             if I.shape == (3,):
@@ -232,9 +236,24 @@ class RigidBody:
         wb = self.omega_body
         return 0.5 * self.mass * self.v @ self.v + 0.5 * float(wb @ (self.Ib * wb))
 
-    def kinetic_energy_step(self, first: bool) -> float:
+    def kinetic_energy_step(self, first: bool, wb: float = 0.5) -> float:
         """Central-difference kinetic energy at t(n) after a kick: m v(n-1/2).v(n+1/2)/2 +
-        L(n-1/2).omega(n+1/2)/2 (first step: the values at t = 0)."""
+        L(n-1/2).omega(n+1/2)/2 (first step: the values at t = 0). After a change of step
+        size (wb = dt(n-1) / (dt(n-1) + dt(n)) != 1/2) the velocities are interpolated to
+        t(n) as in ``kernels.energy_step``: with vb = (1 - wb) v- + wb v+, dv = (v+ - v-)/2,
+        m (vb.vb - dv.dv) / 2 and the same with L and omega(L)."""
+        if not first and wb != 0.5:
+            vb = (1.0 - wb) * self._v_old + wb * self.v
+            dv = 0.5 * (self.v - self._v_old)
+            ke = 0.5 * self.mass * float(vb @ vb - dv @ dv)
+            if self.dim == 2:
+                Lb = (1.0 - wb) * self._L_old + wb * self.Ib * self.omega
+                dL = 0.5 * (self.Ib * self.omega - self._L_old)
+                return ke + 0.5 * (Lb * Lb - dL * dL) / self.Ib
+            quat_to_matrix(self.q, self._Q)
+            Lb = self._Q.T @ ((1.0 - wb) * self._L_old + wb * self.L)
+            dL = self._Q.T @ (0.5 * (self.L - self._L_old))
+            return ke + 0.5 * float(Lb @ (Lb / self.Ib) - dL @ (dL / self.Ib))
         if first:
             v, L0 = self._v_old, self._L_old
             if self.dim == 2:
@@ -260,6 +279,18 @@ class RigidBody:
             self.L = (c1 * self.L + dt * np.asarray(tau, dtype=float)) * c2
         else:
             self.omega = (c1 * self.omega + dt * float(tau) / self.Ib) * c2
+        if self.alpha > 0.0:  # power of the time-centred damping force and torque at t(n)
+            vm = 0.5 * (self._v_old + self.v)
+            if self.dim == 3:
+                quat_to_matrix(self.q, self._Q)
+                pb = self._Q.T @ (0.5 * (self._L_old + self.L))
+                rot = float(pb @ (pb / self.Ib))
+            else:
+                Lm = 0.5 * (self._L_old + self.Ib * self.omega)
+                rot = Lm * Lm / self.Ib
+            self.p_damp = -self.alpha * (self.mass * float(vm @ vm) + rot)
+        else:
+            self.p_damp = 0.0
 
     def drift(self, dt: float):
         """Step 2: position and orientation to n+1."""
@@ -278,13 +309,17 @@ class RigidBody:
 
     def state(self) -> dict:
         if self.dim == 3:
-            return {"x": self.x.copy(), "v": self.v.copy(), "q": self.q.copy(), "L": self.L.copy()}
-        return {"x": self.x.copy(), "v": self.v.copy(), "angle": np.array([self.angle]),
-                "omega": np.array([self.omega])}
+            s = {"x": self.x.copy(), "v": self.v.copy(), "q": self.q.copy(), "L": self.L.copy()}
+        else:
+            s = {"x": self.x.copy(), "v": self.v.copy(), "angle": np.array([self.angle]),
+                 "omega": np.array([self.omega])}
+        s["p_damp"] = np.array([self.p_damp])
+        return s
 
     def load_state(self, s: dict):
         self.x = s["x"].copy()
         self.v = s["v"].copy()
+        self.p_damp = float(s["p_damp"][0]) if "p_damp" in s else 0.0
         if self.dim == 3:
             self.q = s["q"].copy()
             self.L = s["L"].copy()

@@ -98,3 +98,23 @@ def test_refresh_one_pass_matches_the_two_pass_load():
     kernels.pressure_forces(bag.faces, x, p - bag.p_ambient, f_ref, s.ndn)
     assert np.isclose(bag.V, V, rtol=1e-14) and np.isclose(bag.area, A, rtol=1e-14) and bag.p == p
     assert np.allclose(f, f_ref, rtol=1e-12, atol=1e-12 * np.abs(f_ref).max())
+
+
+def test_refresh_allocates_nothing_per_step():
+    """The per-step refresh gathers the bag's nodes into a preallocated buffer and scatters
+    the load in place: its traced allocations do not grow with the node count (before: two
+    (n, 3) temporaries, 31 kB per call for the 642 nodes here)."""
+    import tracemalloc
+    s = Structure(StructureMesh.sphere(1.0, 3))
+    s.add_membranes(MembraneSection(Material(1e9, 0.3, 1000.0), 1e-3))
+    bag = s.add_airbag("surface", m0=2.0)
+    s.finalize()
+    f = np.zeros(s.n_nodes * s.ndn)
+    bag.refresh(s.x, f, s.ndn)  # compiled
+    tracemalloc.start()
+    base = tracemalloc.get_traced_memory()[0]
+    for _ in range(5):
+        bag.refresh(s.x, f, s.ndn)
+    peak = tracemalloc.get_traced_memory()[1] - base
+    tracemalloc.stop()
+    assert peak < 3 * 8 * s.n_nodes // 4, peak  # well under one (n, 3) float array

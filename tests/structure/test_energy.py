@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from structure import ShellSection, Structure, StructureMesh
+from structure import BeamSection, ShellSection, Structure, StructureMesh
 
 from structure_helpers import STEEL, cantilever
 
@@ -171,3 +171,59 @@ def test_energy_history_is_bounded():
     t = acc.array()["t"]
     assert acc.every == 16 and np.allclose(t, 0.1 * np.arange(0, 100, 16))
     assert Structure(StructureMesh.line(2, 1.0)).energy.max_rows <= 100000
+
+
+def test_changing_step_size_keeps_free_fall_exact():
+    """The kick spans t(n+1/2) - t(n-1/2) = (dt(n-1) + dt(n)) / 2 (Belytschko et al., box
+    6.1): under a constant force the leap-frog is then exact for any step sequence,
+    y = -g t^2 / 2, v(n+1/2) = -g t(n+1/2). (The kick over dt(n) alone was 0.75 % off here.)"""
+    g = 9.81
+    s = Structure(StructureMesh(np.array([[0.0, 0.0]])))
+    s.add_point_mass([0], 2.0)
+    s.set_gravity([0.0, -g])
+    s.finalize()
+    dts = [1e-3, 3e-3] * 50
+    for dt in dts:
+        s.advance(dt)
+    t = s.t
+    assert abs(s.x[0, 1] / (-0.5 * g * t * t) - 1.0) < 1e-12
+    assert abs(s.v[1] / (-g * (t - 0.5 * dts[-1])) - 1.0) < 1e-12
+    # KE at t(n) from the velocities interpolated in time: the balance keeps only the
+    # leap-frog's O(h^2) offset m g^2 h^2 / 8 = 9.6e-5 J (the product m v- v+ / 2 gave 1.9e-2 J)
+    h = 0.5 * (dts[-1] + dts[-2])
+    assert abs(s.energy.last[5]) < 1.05 * 2.0 * g * g * h * h / 8.0
+
+
+def test_damping_on_a_prescribed_dof_is_not_counted_as_dissipated():
+    """A mass-damping window on a node whose velocity is prescribed: the prescription (its
+    reaction) overrides the damping there, so nothing may enter W_damp and the balance must
+    hold. Before the fix W_damp grew by alpha m v^2 t and |balance| / scale was 0.94."""
+    s = Structure(StructureMesh.line(4, 1.0))
+    s.add_beams(BeamSection.rectangle(STEEL, 0.02, 0.02))
+    s.prescribe("start", "ux", lambda t: 0.1, kind="velocity")
+    s.add_damping("mass", 100.0, nodes="start")
+    s.finalize()
+    dt = s.stable_dt()
+    for _ in range(2000):
+        s.advance(dt)
+    t, ke, ie, we, wd, bal, rel = s.energy.last
+    assert we > 0.03 and ke > 0.02  # the beam was dragged along
+    assert wd == 0.0
+    assert rel < 1e-8
+
+
+def test_damping_of_a_prescribed_dof_beside_free_dofs():
+    """Mass damping everywhere, one end clamped, the other driven at constant speed: the
+    free nodes' damping is dissipated, the driven node's is not; the balance closes."""
+    s = Structure(StructureMesh.line(10, 1.0))
+    s.add_beams(BeamSection.rectangle(STEEL, 0.02, 0.02))
+    s.fix("start")
+    s.prescribe("end", "uy", lambda t: 0.1, kind="velocity")
+    s.add_damping("mass", 50.0)
+    s.finalize()
+    dt = s.stable_dt()
+    for _ in range(3000):
+        s.advance(dt)
+    t, ke, ie, we, wd, bal, rel = s.energy.last
+    assert wd > 0.0
+    assert abs(bal) < 1e-4 * wd  # was 0.6 * wd: alpha m v^2 t of the driven node

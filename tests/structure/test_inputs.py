@@ -135,3 +135,51 @@ def test_rigid_body_nodes_may_not_be_fixed_and_need_a_cg():
     s.add_rigid_body([0, 1], mass=10.0, inertia=1.0, name="box")  # massless nodes
     with pytest.raises(StructureInputError, match="field 'cg' = None"):
         s.finalize()
+
+
+@pytest.mark.parametrize("alpha, beta, field", [(-1.0, 0.0, "alpha"), (float("nan"), 0.0, "alpha"),
+                                                (0.0, -1e-5, "beta"), (1.0, float("inf"), "beta")])
+def test_rayleigh_damping_coefficients_are_checked(alpha, beta, field):
+    """A negative or non-finite coefficient was silently dropped (no window, no error)."""
+    s = Structure(StructureMesh.line(2, 1.0))
+    with pytest.raises(StructureInputError, match=rf"add_rayleigh_damping: field '{field}' = .* allowed range \[0.0, inf\]"):
+        s.add_rayleigh_damping(alpha, beta)
+    assert s.damping == []
+
+
+def test_airbag_faces_are_checked_and_need_an_open_model():
+    s = Structure(StructureMesh.sphere(1.0, 0))
+    s.add_membranes(MembraneSection(Material(1e9, 0.3, 1000.0), 1e-3))
+    with pytest.raises(StructureInputError, match="field 'faces' = 'skin' is no face set; known: surface"):
+        s.add_airbag("skin")  # was a bare KeyError
+    bad = s.mesh.face_sets["surface"].copy()
+    bad[3, 1] = 500  # was read out of bounds by the numba volume kernel
+    with pytest.raises(StructureInputError, match=r"field 'faces' references node 500; allowed: 0..11"):
+        s.add_airbag(bad)
+    assert s.airbags == []
+    s.finalize()
+    with pytest.raises(StructureInputError, match="already finalized"):
+        s.add_airbag("surface")  # was accepted, its gas never started: p = nan, x = nan
+
+
+def test_fixing_a_prescribed_dof_is_refused():
+    """fix() after prescribe() on the same DOF silently dropped the prescription (the node
+    stayed at 0 instead of moving at 0.1 m/s)."""
+    s = Structure(StructureMesh.line(4, 1.0))
+    s.add_beams(BeamSection.rectangle(Material(1e9, 0.3, 1000.0), 0.01, 0.01))
+    s.prescribe("end", "uy", lambda t: 0.1, kind="velocity")
+    with pytest.raises(StructureInputError, match="fix: node 4 DOF uy is prescribed"):
+        s.fix("end")
+    s.fix("end", ["ux", "rz"])  # the other DOFs of the node may be fixed
+    s.finalize()
+    for _ in range(20):
+        s.advance()
+    assert abs(s.x[4, 1] - 0.1 * s.t) < 1e-12
+    assert s.x[4, 0] == 1.0
+
+
+def test_load_state_needs_a_finalized_model():
+    s = Structure(StructureMesh.line(2, 1.0))
+    s.add_beams(BeamSection.rectangle(Material(1e9, 0.3, 1000.0), 0.01, 0.01))
+    with pytest.raises(StructureInputError, match="load_state: call finalize"):
+        s.load_state({"x": s.x})  # was AttributeError/KeyError deep inside

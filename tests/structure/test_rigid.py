@@ -1,5 +1,6 @@
 """Rigid bodies: torque-free asymmetric top, beams attached to rigid-body reference nodes."""
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 from structure import BeamSection, Material, RigidBody, Structure, StructureMesh
@@ -188,3 +189,64 @@ def test_default_inertia_follows_a_given_mass():
     s.add_rigid_body([0, 1, 2, 3], mass=20.0, cg=[0.5, 0.5], name="plate")
     with pytest.raises(StructureInputError, match="'inertia'"):
         s.finalize()
+
+
+def _spinning_body(dim):
+    if dim == 2:
+        pts, v, w = np.array([[0.0, 0.0], [1.0, 0.0]]), [1.0, 0.0], [2.0]
+    else:
+        pts, v, w = np.array([[0.0, 0, 0], [1.0, 0, 0], [0, 0.5, 0], [0, 0, 0.3]]), [1.0, 0.5, 0.0], [2.0, 1.0, -3.0]
+    s = Structure(StructureMesh(pts))
+    s.add_point_mass(np.arange(len(pts)), 1.0)
+    s.add_rigid_body(np.arange(len(pts)), velocity=v, omega=w)
+    return s
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_rigid_body_damping_is_dissipated_work(dim):
+    """A free spinning body in a mass-damping window loses kinetic energy; that loss is the
+    work of its damping force and torque and must enter W_damp (before: W_damp = 0 and
+    |balance| / scale = 0.86 in 2D, 0.63 in 3D)."""
+    s = _spinning_body(dim)
+    s.add_damping("mass", 5.0, t_start=0.05, t_end=0.15)
+    s.finalize()
+    for _ in range(2000):
+        s.advance(1e-4)
+    t, ke, ie, we, wd, bal, rel = s.energy.last
+    assert ke < 0.5 * s.energy.E0
+    assert wd > 0.4 * s.energy.E0
+    assert rel < 1e-6
+
+
+def test_rigid_body_damping_restart_is_exact():
+    s = _spinning_body(3)
+    s.add_damping("mass", 5.0)
+    s.finalize()
+    for _ in range(100):
+        s.advance(1e-4)
+    st = {k: v.copy() for k, v in s.state().items()}
+    for _ in range(100):
+        s.advance(1e-4)
+    s2 = _spinning_body(3)
+    s2.add_damping("mass", 5.0)
+    s2.finalize()
+    s2.load_state(st)
+    for _ in range(100):
+        s2.advance(1e-4)
+    assert s2.energy.last == s.energy.last
+
+
+def test_rigid_body_fall_with_a_changing_step_is_exact():
+    """The body's kick also spans (dt(n-1) + dt(n)) / 2: free fall is exact for any steps."""
+    g = 9.81
+    s = Structure(StructureMesh(np.array([[0.0, 0.0], [1.0, 0.0]])))
+    s.add_point_mass([0, 1], 1.0)
+    s.add_rigid_body([0, 1], omega=[1.0])
+    s.set_gravity([0.0, -g])
+    s.finalize()
+    for k in range(100):
+        s.advance(2e-3 if k % 3 else 5e-4)
+    b = s.rigid_bodies[0]
+    assert abs(b.x[1] / (-0.5 * g * s.t ** 2) - 1.0) < 1e-12
+    assert abs(b.angle / s.t - 1.0) < 1e-12
+    assert abs(s.energy.last[5]) < 1e-4 * s.energy.last[1]
