@@ -54,7 +54,9 @@ from .airbag import Airbag
 from .mesh import StructureMesh
 from .model import DampingWindow, EnergyAccount, Structure
 from .rigid import RigidBody
-from .sections import (BeamSection, Material, MembraneSection, ShellSection, StructureInputError)
+from .sections import (BeamSection, Material, MembraneSection, ShellSection, StabilityError,
+                       StructureInputError)
 
 __all__ = ["Airbag", "BeamSection", "DampingWindow", "EnergyAccount", "Material", "MembraneSection",
-           "RigidBody", "ShellSection", "Structure", "StructureInputError", "StructureMesh"]
+           "RigidBody", "ShellSection", "StabilityError", "Structure", "StructureInputError",
+           "StructureMesh"]

@@ -373,6 +373,15 @@ def pressure_forces(faces, x, dp, f, ndn):
 
 
 @njit(cache=True)
+def first_non_finite(a):
+    """Index of the first non-finite entry of the flat array a, -1 if none."""
+    for i in range(a.shape[0]):
+        if not np.isfinite(a[i]):
+            return i
+    return -1
+
+
+@njit(cache=True)
 def scatter_add_scaled(nodes, f_local, scale, f, ndn):
     """f[ndn * nodes[k] + i] += scale * f_local[3 k + i], i < 3 (gathered nodal forces back
     into the global vector, in place)."""

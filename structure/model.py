@@ -39,7 +39,7 @@ from .airbag import Airbag
 from .groups import Beam2DGroup, Beam3DGroup, MembraneGroup, ShellGroup
 from .mesh import StructureMesh
 from .rigid import RigidBody
-from .sections import BeamSection, MembraneSection, ShellSection, StructureInputError, check_range
+from .sections import BeamSection, MembraneSection, ShellSection, StabilityError, StructureInputError, check_range
 
 _DOF_NAMES = {2: ("ux", "uy", "rz"), 3: ("ux", "uy", "uz", "rx", "ry", "rz")}
 
@@ -686,6 +686,24 @@ class Structure:
         self._first = False
         self.t = t + dt
         self.steps += 1
+        self._guard()
+
+    def _guard(self) -> None:
+        """Stop with StabilityError (naming step, time, node and quantity) at the first
+        non-finite position or velocity, before it spreads to the coupled fluid as NaN."""
+        for what, a in (("position", self.x.reshape(-1)), ("velocity", self.v)):
+            k = kernels.first_non_finite(a)
+            if k >= 0:
+                if what == "position":
+                    node, d = divmod(k, self.x.shape[1])
+                    comp = "xyz"[d]
+                else:
+                    node, d = divmod(k, self.ndn)
+                    comp = _DOF_NAMES[self.dim][d]
+                raise StabilityError(
+                    f"structure unstable at step {self.steps}, t = {self.t:.6g} s: node {node} has a "
+                    f"non-finite {what} ({comp}); reduce the step (safety, now {self.safety}) or "
+                    f"check the loads and the section data")
 
     def gravity_energy(self) -> float:
         """-sum m g . x [J] of the gravity as it is applied: the lumped masses of the nodes

@@ -24,6 +24,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .sections import StabilityError
+
 _Y1 = 1.0 / (2.0 - 2.0 ** (1.0 / 3.0))
 _Y0 = -(2.0 ** (1.0 / 3.0)) * _Y1
 
@@ -86,10 +88,16 @@ def _dlm(q, pi, Ib, h):
     _axis_rotation(q, pi, Ib, 0, 0.5 * h)
 
 
+#: sub-steps of one free rotation beyond which the body is taken to have blown up
+MAX_SUBSTEPS = 10000
+
+
 @njit(cache=True)
 def free_rotation(q, L, Ib, dt, max_angle):
     """Advance the unit quaternion q over dt for the free rigid body with spatial angular
-    momentum L and principal moments Ib. Returns the number of sub-steps used."""
+    momentum L and principal moments Ib. Returns the number of sub-steps used, or -1 (q left
+    as it is) when more than MAX_SUBSTEPS would be needed: a body spinning that fast has
+    blown up, and the sub-step loop would not end in useful time."""
     Q = np.empty((3, 3))
     quat_to_matrix(q, Q)
     pi = np.empty(3)
@@ -101,7 +109,10 @@ def free_rotation(q, L, Ib, dt, max_angle):
         if wk > wmax:
             wmax = wk
     wnorm = np.sqrt((pi[0] / Ib[0]) ** 2 + (pi[1] / Ib[1]) ** 2 + (pi[2] / Ib[2]) ** 2)
-    nsub = int(np.ceil(wnorm * dt / max_angle))
+    turns = wnorm * dt / max_angle
+    if not turns <= MAX_SUBSTEPS:  # NaN too
+        return -1
+    nsub = int(np.ceil(turns))
     if nsub < 1:
         nsub = 1
     h = dt / nsub
@@ -296,7 +307,12 @@ class RigidBody:
         """Step 2: position and orientation to n+1."""
         self.x = self.x + dt * self.v
         if self.dim == 3:
-            free_rotation(self.q, self.L, self.Ib, dt, self.max_angle)
+            if free_rotation(self.q, self.L, self.Ib, dt, self.max_angle) < 0:
+                raise StabilityError(
+                    f"rigid body '{self.name}': angular momentum {np.array2string(self.L, precision=4)} "
+                    f"turns it more than {MAX_SUBSTEPS} x max_angle = {MAX_SUBSTEPS * self.max_angle:g} rad "
+                    f"in one step of {dt:.3e} s (or is not finite): the motion has blown up; reduce the "
+                    f"step or check the loads on the body")
         else:
             self.angle += dt * self.omega
 

@@ -13,6 +13,11 @@ class StructureInputError(ValueError):
     """A structural input has a value outside its allowed range."""
 
 
+class StabilityError(RuntimeError):
+    """The structure's solution blew up; the message names step, time, node or body and
+    quantity (the runner records the run as unstable)."""
+
+
 def check_range(owner: str, name: str, value, lo=None, hi=None, lo_open=False, hi_open=False):
     """Raise StructureInputError unless lo (<|<=) value (<|<=) hi and value is finite."""
     try:
