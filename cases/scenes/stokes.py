@@ -139,14 +139,23 @@ class StokesScene(Scene):
                          kernel="wendland", h_factor=2.0)
 
     # -- parameters -------------------------------------------------------------------------
+    #: parameters that the spacing must divide into whole cells
+    whole_cells = ("L", "depth")
+
+    def direction(self, cfg) -> tuple[float, float]:
+        """Horizontal heading of the wave (2D: along +x)."""
+        return (1.0, 0.0)
+
     def wave(self, cfg) -> StokesWave:
         try:
             if cfg["deep"]:
                 w = StokesWave(cfg["H"], L=cfg["L"], depth=cfg["depth"], deep=True, g=G,
-                               rho=1000.0, amplitude_dispersion=cfg["amplitude_dispersion"])
+                               rho=1000.0, amplitude_dispersion=cfg["amplitude_dispersion"],
+                               direction=self.direction(cfg))
             else:
                 h = cfg["water_depth"] or cfg["depth"]
-                w = StokesWave(cfg["H"], L=cfg["L"], depth=h, g=G, rho=1000.0)
+                w = StokesWave(cfg["H"], L=cfg["L"], depth=h, g=G, rho=1000.0,
+                               direction=self.direction(cfg))
             w.check_tank(cfg["depth"])
         except StokesError as exc:
             raise ConfigError(f"scene '{self.name}': {exc}") from None
@@ -157,7 +166,7 @@ class StokesScene(Scene):
         if cfg["H"] / dx < 2.0:
             raise ConfigError(f"parameter 'dx': value {dx!r} is too coarse for H = {cfg['H']!r} m; "
                               f"allowed: dx <= H/2 = {cfg['H'] / 2!r}")
-        for name in ("L", "depth"):
+        for name in self.whole_cells:
             n = cfg[name] / dx
             if abs(n - round(n)) > 1e-6:
                 raise ConfigError(f"parameter 'dx': value {dx!r} does not divide {name} = "
@@ -223,13 +232,13 @@ class StokesScene(Scene):
         solver = FluidSolver(fc, P, walls=walls, gauges=gauges)
         model = StokesModel(solver)
         model.wave, model.maker, model.tracer_gids, model.tracer_labels = wave, maker, tracers, labels
-        model.n_fluid = nf
+        model.n_fluid, model.periods, model.p_deep_s = nf, (L,), 0.5 * L * wave.direction[0]
         return model
 
     # -- metrics ----------------------------------------------------------------------------
     def metrics(self, model, series, cfg):
         wave, maker = model.wave, model.maker
-        T, H, d, L = wave.T, wave.H, cfg["depth"], cfg["L"]
+        T, H, d = wave.T, wave.H, cfg["depth"]
         t0, t1 = self.window(cfg, wave)
         gz = series["gauges.csv"]
         t = np.asarray(gz["t"])
@@ -280,7 +289,7 @@ class StokesScene(Scene):
                          fc.p0, -math.inf)
         tw = t[inw]
         if len(tw):
-            p_th = p_h[0] + wave.dynamic_pressure(0.5 * L, yg, tw) * maker_amp(maker, tw)
+            p_th = p_h[0] + wave.dynamic_pressure(model.p_deep_s, yg, tw) * maker_amp(maker, tw)
             dp = np.asarray(gz["p_deep"])[inw] - p_th
             out["p_deep_error_rel"] = _rms(dp) / (fc.rho0 * fc.g * wave.a
                                                                            * math.exp(wave.k * yg))
@@ -292,18 +301,21 @@ class StokesScene(Scene):
         if tr is not None:
             tt = np.asarray(tr["t"])
             inw_t = (tt >= t0 - 1e-9) & (tt <= t1 + 1e-9)
+            up = model.up
             for j, label in enumerate(model.tracer_labels):
-                x = unwrap_periodic(np.asarray(tr[f"tr{j}_x"]), L)
-                y = np.asarray(tr[f"tr{j}_y"])
+                # s: the unwrapped position along the heading; z: the height
+                s = sum(wave.direction[ax] * unwrap_periodic(np.asarray(tr[f"tr{j}_{c}"]), lp)
+                        for ax, (c, lp) in enumerate(zip("xy", model.periods)))
+                z = np.asarray(tr[f"tr{j}_{'xyz'[up]}"])
                 w = np.asarray(tr[f"tr{j}_w"])
-                XL = np.array([maker.lagrangian(label[None, :], ti)[1][0, 1] for ti in tt[inw_t]])
+                XL = np.array([maker.lagrangian(label[None, :], ti)[1][0, up] for ti in tt[inw_t]])
                 scale = wave.a * wave.sigma
                 w_rms.append(_rms(w[inw_t] - XL) / scale)
-                ue = wave.w(x[inw_t], y[inw_t], tt[inw_t])
+                ue = wave.w(s[inw_t], z[inw_t], tt[inw_t])
                 w_eu.append(_rms(w[inw_t] - ue) / scale)
-                Us = float(wave.stokes_drift(label[1]))
+                Us = float(wave.stokes_drift(label[up]))
                 TL = 2.0 * math.pi / (wave.sigma - wave.k * Us)
-                U = mean_drift_speed(tt[inw_t], x[inw_t], TL)
+                U = mean_drift_speed(tt[inw_t], s[inw_t], TL)
                 drift.append(abs(U - Us) / Us if Us > 0 else nan)
                 out[f"w_rms_tr{j}"] = w_rms[-1]
                 out[f"drift_err_tr{j}"] = drift[-1]
@@ -394,7 +406,14 @@ def _peak(y, i, sign):
 
 
 class StokesModel(FluidModel):
-    """FluidModel plus tracer paths (tracers.csv: x, y, u, w of each tracer)."""
+    """FluidModel plus tracer paths (tracers.csv, per tracer: 2D x, y, u, w with y up; 3D x,
+    y, z, u, v, w with z up).
+
+    The scene sets: wave, maker, tracer_gids, tracer_labels, n_fluid; ``up`` (the vertical
+    axis), ``periods`` (periodic length along x, and y in 3D [m]), ``p_deep_s`` (position of
+    the deep pressure gauge along the heading [m])."""
+
+    up = 1
 
     def sample(self):
         out = super().sample()
@@ -403,12 +422,15 @@ class StokesModel(FluidModel):
         row = np.empty(n, dtype=np.int64)
         row[P.gid[:n]] = np.arange(n)
         rec = {}
+        pos, vel = ("x", "y", "z")[: self.up + 1], ("u", "v", "w")[: self.up + 1]
+        if self.up == 1:
+            vel = ("u", "w")
         for j, gid in enumerate(self.tracer_gids):
             i = row[gid]
-            rec[f"tr{j}_x"] = float(P.x[i, 0])
-            rec[f"tr{j}_y"] = float(P.x[i, 1])
-            rec[f"tr{j}_u"] = float(P.v[i, 0])
-            rec[f"tr{j}_w"] = float(P.v[i, 1])
+            for ax, c in enumerate(pos):
+                rec[f"tr{j}_{c}"] = float(P.x[i, ax])
+            for ax, c in enumerate(vel):
+                rec[f"tr{j}_{c}"] = float(P.v[i, ax])
         out["tracers.csv"] = rec
         return out
 

@@ -1,0 +1,85 @@
+"""Scene stokes-73.5-3d (cases/scenes/stokes_3d.py): the 2D scenes' wave generator, floor and
+metrics in a doubly periodic 3D tank, the wave heading at an angle to the axes."""
+import math
+
+import numpy as np
+import pytest
+
+from cases.runner import run
+from cases.scene import ConfigError
+from cases.scenes import get
+from fluid.particles import Kind
+
+L = 73.5
+
+
+def test_tank_at_45_degrees_holds_one_wave_length_along_the_heading():
+    sc = get("stokes-73.5-3d")
+    cfg = sc.resolve({"dx": 2.0})
+    w = sc.wave(cfg)
+    assert tuple(w.direction) == pytest.approx((math.sqrt(0.5), math.sqrt(0.5)), rel=1e-15)
+    Lx, Ly = sc.lengths(cfg, w)
+    assert Lx == pytest.approx(L * math.sqrt(2.0), rel=1e-14) and Ly == pytest.approx(Lx, rel=1e-14)
+    n, sp = sc.spacing(cfg, w)
+    assert n == (52, 52, 3)  # round(103.94/2), depth 6/2
+    assert sp[2] == 2.0 and abs(sp[0] / 2.0 - 1.0) <= 0.5 / n[0]
+    m = sc.build({**cfg, "developed": True})
+    P = m.solver.P
+    nl = P.n_local
+    fluid = P.kind[:nl] == Kind.FLUID
+    assert fluid.sum() == 52 * 52 * 3 and (~fluid).sum() == 52 * 52 * cfg["layers"]
+    # masses: the cells' volume at the still-water (EOS column) density, row by row as the
+    # 2D tank's at this vertical spacing: the same weight per square metre
+    sc2 = get("stokes-73.5")
+    P2 = sc2.build(sc2.resolve({"dx": 2.0, "L": 74.0})).solver.P  # L/dx whole in 2D
+    f2 = P2.kind[:P2.n_local] == Kind.FLUID
+    per_area_2d = P2.m[:P2.n_local][f2].sum() / 74.0
+    assert P.m[:nl][fluid].sum() / (Lx * Ly) == pytest.approx(per_area_2d, rel=1e-12)
+    assert per_area_2d == pytest.approx(1000.0 * 6.0, rel=0.03)  # 1.8 % compressed on average
+    assert P.x0[:nl][~fluid, 2].max() < -6.0 < P.x0[:nl][fluid, 2].min()  # labels
+    # the floor moves with the wave maker (full amplitude: the developed start): its rows are
+    # where the maker puts their labels
+    m.solver.step()
+    walls = np.nonzero(P.kind[:nl] != Kind.FLUID)[0]
+    X = np.empty((len(walls), 3))
+    V = np.empty_like(X)
+    m.maker.evaluate(m.solver.t, np.ascontiguousarray(P.x0[walls]), X, V)
+    assert np.abs(P.x[walls] - X).max() < 1e-9
+    assert np.abs(V).max() > 0.1 and np.abs(P.v[walls] - V).max() < 1e-9
+
+
+def test_heading_along_an_axis_uses_the_width():
+    sc = get("stokes-73.5-3d")
+    cfg = sc.resolve({"dx": 2.0, "heading": 90.0, "width": 40.0})
+    w = sc.wave(cfg)
+    assert sc.lengths(cfg, w) == (40.0, pytest.approx(L, rel=1e-14))
+
+
+@pytest.mark.parametrize("values, words", [
+    ({"heading": 200.0}, "'heading'"),
+    ({"dx": 2.0, "heading": 90.0, "width": 20.0}, "fewer than 16 cells along x"),
+    ({"dx": 0.7}, "'dx'"),  # does not divide the depth
+])
+def test_bad_parameters_refused(values, words):
+    with pytest.raises(ConfigError, match=words):
+        get("stokes-73.5-3d").resolve(values)
+
+
+def test_developed_wave_at_30_degrees_travels_along_its_heading(tmp_path):
+    """H/dx = 2 (dx 2 m; 18,648 particles), developed start, one period at a heading of 30
+    degrees (no mirror symmetry of the tank forces the heading, as it would at 45). Measured
+    (this code): heading 0.0022 degrees off, wave length 1.2 % off, the gauge on the crest line
+    L/3 across reads the same elevation to 1e-4 a; tracers' vertical velocity 6.2 % of a sigma
+    from the Lagrangian and 6.9 % from the Eulerian theory. Bounds about 2-3 times these."""
+    sc = get("stokes-73.5-3d")
+    cfg = {"dx": 2.0, "developed": True, "heading": 30.0, "output_dt": 0.0, "progress_s": 0.0}
+    T = sc.wave(sc.resolve(cfg)).T
+    s = run(sc, {**cfg, "t_end": 1.05 * T}, tmp_path, quiet=True)
+    assert s["status"] == "completed" and s["particles"] == 18648
+    m = s["metrics"]
+    bounds = {"heading_error_deg": 0.01, "wavelength_error_rel": 0.03, "crest_line_rms_rel": 5e-4,
+              "w_tracer_rms_rel": 0.15, "w_tracer_rms_euler_rel": 0.15}
+    for name, bound in bounds.items():
+        assert m[name] < bound, (name, m[name])
+    cols = (tmp_path / "tracers.csv").read_text().splitlines()[0].split(",")
+    assert cols[:7] == ["t", "tr0_x", "tr0_y", "tr0_z", "tr0_u", "tr0_v", "tr0_w"]
