@@ -19,10 +19,12 @@ omega_c = c0 / h: the contact is as stiff as the fluid's own compressibility, so
 penetration under a pressure p is delta = (p / rho0 c0^2) h^2 / dx, a few % of h_c; an
 impact at speed V penetrates V / omega_c, so ``speed`` raises omega_c to 2 V / h_c). The
 particle against a node of mass M forms a two-mass spring of frequency
-omega = omega_c sqrt(1 + m_i / M); leap-frog is stable for omega dt < 2, with damping zeta
-for dt < (2 / omega)(sqrt(1 + zeta^2) - zeta) (Belytschko, Liu & Moran, eq. 6.2.31), so
+omega = omega_c sqrt(1 + m_i / M); leap-frog is stable for omega dt < 2, with damping for
+dt < (2 / omega)(sqrt(1 + zeta_e^2) - zeta_e) (Belytschko, Liu & Moran, eq. 6.2.31), where
+zeta_e = zeta sqrt(1 + m_i / M) is the damping ratio of that mode (the dashpot 2 zeta omega_c
+m_i acts on the reduced mass m_i M / (m_i + M)), so with r = m_max / M_min
 
-    dt <= cfl_c (2 / omega_c) (sqrt(1 + zeta^2) - zeta) / sqrt(1 + m_max / M_min),
+    dt <= cfl_c (2 / (omega_c sqrt(1 + r))) (sqrt(1 + zeta_e^2) - zeta_e),  zeta_e = zeta sqrt(1 + r),
 
 and a particle may not cross the contact layer in one step: dt <= h_c / (2 v_rel,max).
 
@@ -94,7 +96,7 @@ but in the floating-box run the first row turns noisy and the box floats 8-13 % 
 so it is off unless a scene enables it. Gradients inside q < q_c (the peak of |dW/dq|) are
 held at the peak (Thomas & Couchman 1992, MNRAS 257) so that the push grows monotonically.
 
-Search: a uniform grid of face bounding boxes (inflated by h_c), rebuilt every coupling
+Search: a uniform grid of face bounding boxes (inflated by max(h_c, depth)), rebuilt every coupling
 step: each particle looks only at the faces registered in its own cell; O(N + faces).
 """
 from __future__ import annotations
@@ -941,7 +943,8 @@ class Contact:
         self.zeta_w = 2.0 * cfg.damping * self.omega
         n_nodes = int(self.faces.max()) + 1 if nf else 0
         self.node_mass = np.full(n_nodes, np.inf) if node_mass is None else np.asarray(node_mass, dtype=float)
-        self.grid = FaceGrid(self.faces, self.hc + 1e-12)
+        # inflated by the farthest reach of a face: h_c in front, ``depth`` behind a one-sided face
+        self.grid = FaceGrid(self.faces, max(self.hc, self.depth) + 1e-12)
         self._ci, self._cr = np.zeros((0, 5), np.int64), np.zeros((0, 8))  # penalty_3d scratch
         # face neighbours along 2D chains (vertex regions): prev[f] ends where f starts
         self.prev = np.full(nf, -1, dtype=np.int64)
@@ -964,7 +967,9 @@ class Contact:
         z = self.cfg.damping
         M = float(np.min(self.node_mass)) if self.node_mass.size else math.inf
         ratio = 0.0 if not math.isfinite(M) else m_max / max(M, 1e-300)
-        dt = self.cfg.cfl * 2.0 / self.omega * (math.sqrt(1.0 + z * z) - z) / math.sqrt(1.0 + ratio)
+        ze = z * math.sqrt(1.0 + ratio)        # the damping ratio of the two-mass mode
+        # sqrt(1 + ze^2) - ze, without the cancellation at large ze
+        dt = self.cfg.cfl * 2.0 / self.omega / (math.sqrt(1.0 + ze * ze) + ze) / math.sqrt(1.0 + ratio)
         if v_rel_max > 0:
             dt = min(dt, 0.5 * self.hc / v_rel_max)
         return dt

@@ -33,6 +33,7 @@ import math
 import time
 
 import numpy as np
+from numba import njit
 
 from .contact import Contact, ContactConfig
 from .contact import StabilityError as ContactStabilityError
@@ -58,20 +59,61 @@ def fluid_internal_energy(rho: np.ndarray, cfg) -> np.ndarray:
 def interface_masses(s, nodes: np.ndarray) -> np.ndarray:
     """Translational mass [kg] of each interface node for the contact bound: the lumped
     nodal mass; for a rigid body's node the effective mass 1 / (1/m + r^2 / I_min) at its
-    distance r from the CG; inf for fixed or prescribed nodes. (The structure has no
-    interface_masses() of its own; this reads its lumped arrays.)"""
+    distance r from the CG; inf for nodes none of whose translations is free (each fixed or
+    prescribed). A node with one free translation (a roller, or only its rotation driven)
+    keeps its mass: the contact may push it along that direction. (The structure has no
+    interface_masses() of its own; this reads its lumped arrays: free 1, fixed 0,
+    prescribed -1.)"""
     ndn, dim = s.ndn, s.dim
     m = s.m_nodal.reshape(-1, ndn)[:, 0].astype(float).copy()
     free = s.free.reshape(-1, ndn)[:, :dim]
-    m[(free == 0).any(axis=1)] = np.inf
-    for rec in s.prescribed:
-        m[np.atleast_1d(rec[0])] = np.inf
+    m[~(free > 0).any(axis=1)] = np.inf
     for b in s.rigid_bodies:
         I = float(np.min(np.atleast_1d(b.Ib)))
         r2 = ((s.x[b.nodes] - b.x) ** 2).sum(axis=1)
         m[b.nodes] = 1.0 / (1.0 / b.mass + r2 / I)
     m[m <= 0] = np.inf
     return m[nodes]
+
+
+@njit(cache=True)
+def _fluid_mass_max(m, kind, n) -> float:
+    """The largest mass of the fluid rows among the first n (0 if none)."""
+    out = 0.0
+    for i in range(n):
+        if kind[i] == 0 and m[i] > out:
+            out = m[i]
+    return out
+
+
+@njit(cache=True)
+def _max_norm2(v) -> float:
+    """max_i |v_i|^2 over the rows of v (0 if none)."""
+    out = 0.0
+    for i in range(v.shape[0]):
+        s = 0.0
+        for k in range(v.shape[1]):
+            s += v[i, k] * v[i, k]
+        if s > out:
+            out = s
+    return out
+
+
+def _check_inputs(names, two_sided, dt_max) -> None:
+    """Coupled's own arguments (ValueError naming the field, its value and the allowed range),
+    before any rank exchanges anything (every rank gets the same arguments and stops alike)."""
+    if not names or not all(isinstance(nm, str) for nm in names):
+        raise ValueError(f"Coupled: field 'face_sets' = {names!r}; allowed: a face set name or a non-empty "
+                         f"list of names")
+    if isinstance(two_sided, (list, tuple, np.ndarray)) and len(two_sided) != len(names):
+        raise ValueError(f"Coupled: field 'two_sided' = {list(two_sided)!r} ({len(two_sided)} entries for "
+                         f"{len(names)} face sets {names!r}); allowed: a bool or one bool per face set")
+    try:
+        d = float(dt_max)
+    except (TypeError, ValueError):
+        d = math.nan
+    if not d > 0:     # nan too (min() would drop it silently)
+        raise ValueError(f"Coupled: field 'dt_max' = {dt_max!r}; allowed: a number > 0 [s] (inf: no cap)")
 
 
 class StructureSide:
@@ -216,10 +258,10 @@ class FluidSide:
         in rank order); the penetration check of Contact.compute on the global maximum."""
         C = self.contact
         st = C.stats
-        g = self.tr.fluid_gather([st[0], st[1], st[2], st[3], float(new_local)])
-        st[0], st[2], st[3] = g[:, 0].sum(), g[:, 2].sum(), g[:, 3].sum()
+        g = self.tr.fluid_gather([st[0], st[1], st[2], st[3], st[4], float(new_local)])
+        st[0], st[2], st[3], st[4] = g[:, 0].sum(), g[:, 2].sum(), g[:, 3].sum(), g[:, 4].sum()
         st[1] = g[:, 1].max()
-        C.crossings = int(crossings_before + g[:, 4].sum())
+        C.crossings = int(crossings_before + g[:, 5].sum())
         if st[1] > 0.9 * (1.0 + C.depth / C.hc):
             raise ContactStabilityError(
                 f"contact: a particle penetrated {st[1] * C.hc:.3e} m into a face (contact "
@@ -236,12 +278,11 @@ class FluidSide:
             self.k_nodes[:] = total[:, 3:12]
 
     def limit(self) -> float:
+        """This side's proposal: the fluid's dt and the contact bound (no per-step arrays)."""
         S = self.solver
         P = S.P
-        n = P.n_local
-        fl = P.kind[:n] == 0
-        m_max = float(P.m[:n][fl].max()) if fl.any() else 0.0
-        v = math.sqrt(S._max_v2()) + float(np.sqrt((self.vn ** 2).sum(axis=1)).max(initial=0.0))
+        m_max = _fluid_mass_max(P.m, P.kind, P.n_local)
+        v = math.sqrt(S._max_v2()) + math.sqrt(_max_norm2(self.vn))
         return min(S.dt, self.contact.dt_limit(m_max, v))
 
     def step(self, dt: float, xn, vn) -> None:
@@ -281,11 +322,12 @@ class Coupled:
     def __init__(self, fluid_solver, structure, face_sets, transport=None, contact: ContactConfig | None = None,
                  two_sided=False, subcycle: bool = True, dt_max: float = math.inf, linearize: bool = True,
                  decompose: bool | None = None, parallel: dict | None = None):
+        names = [face_sets] if isinstance(face_sets, str) else list(face_sets)
+        _check_inputs(names, two_sided, dt_max)
         self.tr = transport or InMemoryTransport()
         decompose = self.decompose_default if decompose is None else decompose
         tr = self.tr
-        names = [face_sets] if isinstance(face_sets, str) else list(face_sets)
-        ts = two_sided if isinstance(two_sided, (list, tuple)) else [two_sided] * len(names)
+        ts = list(two_sided) if isinstance(two_sided, (list, tuple, np.ndarray)) else [two_sided] * len(names)
         fg = [structure.interface_faces(nm) for nm in names]
         faces_global = np.concatenate(fg)
         flags = np.concatenate([np.full(len(f), bool(t)) for f, t in zip(fg, ts)])

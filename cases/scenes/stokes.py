@@ -194,6 +194,21 @@ class StokesScene(Scene):
         return t0, cfg["t_end"]
 
     # -- build ------------------------------------------------------------------------------
+    def wave_floor(self, cfg, wave, P, fc, dim):
+        """The wave maker moving the wall rows (group 0) and, with ``developed``, every row of P
+        put on the developed wave; returns (maker, walls)."""
+        eos_id = eos_mod.EOS[fc.eos]
+        t_ramp, delay = self.ramp_times(cfg, wave)
+        maker = WaveMaker(wave, dim=dim, t_ramp=t_ramp, periodic=fc.periodic,
+                          tank_depth=cfg["depth"], ramp_delay=delay)
+        if cfg["developed"]:
+            developed_start(P, wave, dim,
+                            lambda p: eos_mod.density(p + fc.p0, eos_id, fc.rho0, fc.c0, fc.gamma, fc.p0),
+                            periodic=fc.periodic, p_hydro=lambda depth: eos_hydrostatic_pressure(depth, fc))
+        walls = Walls()
+        walls.add(0, maker)
+        return maker, walls
+
     def build(self, cfg):
         dx, L, d = cfg["dx"], cfg["L"], cfg["depth"]
         wave = self.wave(cfg)
@@ -205,15 +220,7 @@ class StokesScene(Scene):
         P = new_particles(water, floor, wall_groups=np.zeros(len(floor), dtype=np.int16))
         eos_id = eos_mod.EOS[fc.eos]
         initialise(P, dx, fc.up, fc.g, eos_id, fc.rho0, fc.c0, fc.gamma, 2)  # masses, still water
-        t_ramp, delay = self.ramp_times(cfg, wave)
-        maker = WaveMaker(wave, dim=2, t_ramp=t_ramp, periodic=periodic, tank_depth=d,
-                          ramp_delay=delay)
-        if cfg["developed"]:
-            developed_start(P, wave, 2,
-                            lambda p: eos_mod.density(p + fc.p0, eos_id, fc.rho0, fc.c0, fc.gamma, fc.p0),
-                            periodic=periodic, p_hydro=lambda depth: eos_hydrostatic_pressure(depth, fc))
-        walls = Walls()
-        walls.add(0, maker)
+        maker, walls = self.wave_floor(cfg, wave, P, fc, 2)
         yg = -0.5 * d
         gauges = Gauges(
             pressure=[PressureGauge("p_deep", (0.5 * L, yg, 0.0), radius=2.0 * fc.h)],

@@ -43,17 +43,15 @@ import math
 import numpy as np
 
 from fluid import eos as eos_mod
-from fluid.boundaries import Walls
 from fluid.gauges import Gauges, LevelGauge, PressureGauge
 from fluid.hydrostatic import initialise
 from fluid.kernels import KERNELS
 from fluid.solver import FluidSolver
-from fluid.wavemaker import WaveMaker, developed_start
 
 from ..fluid_model import fluid_config, new_particles
 from ..scene import ConfigError, Param
 from .stokes import (GAUGE_BASE, N_GAUGES, REPORT_VARIANTS, TRACER_DEPTHS, StokesModel,
-                     StokesScene, _rms, eos_hydrostatic_pressure, gauge_eta)
+                     StokesScene, _rms, gauge_eta)
 
 CROSS = N_GAUGES  #: index of the gauge on g0's crest line (L/3 across the heading)
 
@@ -142,15 +140,7 @@ class Stokes3D(StokesScene):
         # the still-water column on the vertical spacing, then the masses of the real cells
         initialise(P, sp[2], fc.up, fc.g, eos_id, fc.rho0, fc.c0, fc.gamma, 3)
         P.m[: P.n_local] *= sp[0] * sp[1] / sp[2] ** 2
-        t_ramp, delay = self.ramp_times(cfg, wave)
-        maker = WaveMaker(wave, dim=3, t_ramp=t_ramp, periodic=periodic, tank_depth=d,
-                          ramp_delay=delay)
-        if cfg["developed"]:
-            developed_start(P, wave, 3,
-                            lambda p: eos_mod.density(p + fc.p0, eos_id, fc.rho0, fc.c0, fc.gamma, fc.p0),
-                            periodic=periodic, p_hydro=lambda depth: eos_hydrostatic_pressure(depth, fc))
-        walls = Walls()
-        walls.add(0, maker)
+        maker, walls = self.wave_floor(cfg, wave, P, fc, 3)
         pts, offs = self.gauge_points(wave, Lx, Ly)
         zg = -0.5 * d
         gauges = Gauges(
