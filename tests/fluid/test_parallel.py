@@ -252,6 +252,26 @@ def test_wave_scene_on_several_ranks_matches_serial(tmp_path, ranks):
         assert np.allclose(p, q, rtol=1e-9, atol=1e-9), name
 
 
+def test_3d_wave_scene_on_two_ranks_matches_serial(tmp_path):
+    """stokes-73.5-3d (heading 45 degrees, doubly periodic, 16,224 particles at dx 2) from the
+    developed start, 30 steps: the floor's 3D orbits, both periodic axes, four level gauges
+    and the tracers. Measured: gauges and tracers equal to 4e-11 Pa and 3e-15 m."""
+    sets = ["--set", "dx=2", "--set", "developed=true", "--set", "max_steps=30", "--set",
+            "output_dt=0", "--quiet"]
+    mpirun(2, "-m", "cases", "run", "stokes-73.5-3d", "--out", tmp_path / "par", *sets, timeout=200)
+    s = subprocess.run([sys.executable, "-m", "cases", "run", "stokes-73.5-3d", "--out",
+                        tmp_path / "ser", *sets], cwd=ROOT, env=env(), capture_output=True, text=True,
+                       timeout=200)
+    assert s.returncode == 0, s.stderr
+    sp = json.loads((tmp_path / "par" / "summary.json").read_text())
+    assert sp["ranks"] == 2 and sp["steps"] == 30
+    for name in ("gauges.csv", "tracers.csv"):
+        p = np.loadtxt(tmp_path / "par" / name, delimiter=",", skiprows=1)
+        q = np.loadtxt(tmp_path / "ser" / name, delimiter=",", skiprows=1)
+        assert p.shape == q.shape and p.shape[0] >= 7
+        assert np.allclose(p, q, rtol=1e-9, atol=1e-9), name
+
+
 @pytest.mark.parametrize("ranks", [2, 3])
 def test_gauges_at_periodic_faces_on_several_ranks_match_serial(tmp_path, ranks):
     """Pressure gauges on the faces and at the corner of a doubly periodic box whose faces are
