@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit, prange
 
 from .kernels import CUBIC, dw_dq_select, w
@@ -253,8 +252,3 @@ def shepard_density(x, rho, m, kind, n_local, nbr_start, nbr, kernel_id, h, s, o
         out[i] = num / den
     for i in range(n_local):
         rho[i] = out[i]
-
-
-def pair_count(nbr_start: np.ndarray, n_local: int) -> int:
-    """Number of (i, j) entries in the lists of the first n_local rows."""
-    return int(nbr_start[n_local] - nbr_start[0])

@@ -437,10 +437,6 @@ class FluidSolver:
     def n_particles(self) -> int:
         return self.P.n_local
 
-    def neighbours_per_particle(self) -> float:
-        n = self.P.n_local
-        return forces.pair_count(self.search.nbr_start, n) / max(n, 1)
-
     # -- restart ----------------------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:
         """The full state. Taking it makes the next step rebuild its lists (as a continued run
