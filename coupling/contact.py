@@ -680,7 +680,8 @@ def _rows_by_gid(gid, n, row_of_gid):
     """row_of_gid[gid of row i] = i for the local rows, -1 for every other id."""
     row_of_gid[:] = -1
     for i in range(n):
-        row_of_gid[gid[i]] = i
+        if gid[i] < row_of_gid.shape[0]:  # rows made after the ties (larger ids) hold no tie
+            row_of_gid[gid[i]] = i
 
 
 @njit(cache=True)
@@ -1031,7 +1032,7 @@ class Contact:
                 ss.append(best[1])
                 ds.append(best[2])
         self.ties = (np.array(gids, np.int64), np.array(fs, np.int64), np.array(ss), np.array(ds))
-        self.row_of_gid = np.full(int(P.gid[:n].max()) + 1, -1, dtype=np.int64)
+        self.row_of_gid = np.full(int(P.gid[:n].max()) + 1 if n else 0, -1, dtype=np.int64)
         return len(gids)
 
     # -- forces ---------------------------------------------------------------------------

@@ -213,6 +213,19 @@ def test_tied_contact_holds_and_conserves():
     assert np.abs(P.x[:2] - x0).max() < 0.05 * 0.01   # held within 5 % of a spacing
 
 
+def test_tie_with_no_fluid_rows_ties_nothing():
+    """A rank (or a scene) with no fluid rows at the time of tying: no ties, and the contact
+    still computes (it stopped on the max of an empty gid array)."""
+    xn = pad(np.array([[1.0, 0.0], [0.0, 0.0]]))
+    c = Contact(np.array([[0, 1]]), 2, dx=0.01, h=0.013, c0=20.0, cfg=ContactConfig(tie_dist=0.008))
+    P = particles(np.zeros((0, 2)))
+    assert c.tie(P, xn) == 0 and len(c.ties[0]) == 0
+    Q = particles([[0.3, 0.004]])
+    a = np.zeros((1, 3))
+    c.compute(Q, xn, np.zeros((2, 3)), a, np.zeros((2, 3)))
+    assert a[0, 1] > 0  # the penalty layer still pushes
+
+
 @pytest.mark.parametrize("two_sided", [False, True])
 def test_convex_corner_and_free_end_hold_particles(two_sided):
     """Particles aimed at the convex corner of a box (diagonally, where no face's projection
