@@ -18,10 +18,18 @@ def _parse_sets(items) -> dict:
     return out
 
 
+def _same(a: str, b: str) -> bool:
+    """Two command-line texts of one value ('0.1' and '0.10' are the same number)."""
+    try:
+        return a == b or float(a) == float(b)
+    except ValueError:
+        return False
+
+
 def _put(values: dict, key: str, value: str, given: str) -> None:
     """values[key] = value, refusing a second, different value of the same parameter (which
     one was meant is not for the program to guess)."""
-    if key in values and values[key] != value:
+    if key in values and not _same(values[key], value):
         raise ConfigError(f"parameter '{key}': value {value!r} ({given}) differs from {values[key]!r} "
                           f"given elsewhere on the command line; allowed: one value per parameter")
     values[key] = value

@@ -92,8 +92,9 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         values = _restart_values(scene, saved.get("parameters", {}), values, restart)
         run_id = saved.get("run_id") or run_id  # a continued run is the same run
     cfg = scene.resolve(values)
-    if state is not None and "r_clock" in state:  # older restart files: checked once loaded
-        _check_continuation(cfg, saved, *(float(v) for v in state["r_clock"]), restart)
+    clock = _saved_clock(state) if state is not None else None
+    if clock is not None:  # before anything in ``out`` is touched
+        _check_continuation(cfg, saved, *clock, restart)
     out = Path(out)
     root = _is_root()
     # a restart into the folder of the run it continues keeps that run's ParaView frames; any
@@ -123,7 +124,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     next_sample = next_frame = next_restart = 0.0
     if state is not None:
         model.load_state({k[2:]: v for k, v in state.items() if k.startswith("m_")})
-        if "r_clock" not in state:
+        if clock is None:  # a restart file that names its clock nowhere: checked once loaded
             _check_continuation(cfg, saved, float(model.t), float(model.steps), restart)
         next_sample, next_frame, next_restart = (float(v) for v in state["r_next"])
         rec = json.loads(str(state["r_series"]))
@@ -302,6 +303,16 @@ def _restart_values(scene: Scene, saved: dict, values: dict, restart) -> dict:
                 f"with --restart only the run-control parameters may change: {', '.join(RUN_CONTROL)}")
         merged[key] = new
     return merged
+
+
+def _saved_clock(state) -> tuple[float, float] | None:
+    """(t, steps) of a restart file's state: its ``r_clock``, or in files written before it
+    the model's own t and steps (fluid and structure models), else None."""
+    if "r_clock" in state:
+        return tuple(float(v) for v in state["r_clock"])
+    if "m_t" in state and "m_steps" in state:
+        return float(np.ravel(state["m_t"])[0]), float(np.ravel(state["m_steps"])[0])
+    return None
 
 
 def _check_continuation(cfg: dict, saved: dict, t_saved: float, steps_saved: float, restart) -> None:

@@ -119,9 +119,29 @@ def test_a_parameter_given_two_values_is_refused(tmp_path):
         a, b = (x.split("=")[-1] for x in (args[1], args[-1]))
         assert f"'{key}'" in line and a in line and b in line and "one value" in line, line
         assert not (tmp_path / "o").exists()
-    r = cli("run", "hydrostatic", "--dx", "0.1", "--set", "dx=0.1", "--t-end", "0.01", "--set", "output_dt=0",
+    r = cli("run", "hydrostatic", "--dx", "0.1", "--set", "dx=0.10", "--t-end", "0.01", "--set", "output_dt=0",
             "--out", str(tmp_path / "same"), "--quiet")
-    assert r.returncode == 0, r.stderr  # the same value twice is no conflict
+    assert r.returncode == 0, r.stderr  # the same value twice (in any spelling) is no conflict
+
+
+def test_an_older_restart_file_refused_leaves_its_folder_as_it_was(saved, tmp_path):
+    """A restart file written before r_clock and run_id existed: an end its state is past is
+    refused from the model's own clock in the file, before the folder's records are touched."""
+    import shutil
+    import numpy as np
+    from cases import output
+    out = tmp_path / "old"
+    shutil.copytree(saved[0], out)
+    st = output.load_npz(out / "restart.npz")
+    st.pop("r_clock")
+    cfg = json.loads(str(st["r_config"]))
+    cfg.pop("run_id")
+    st["r_config"] = np.array(json.dumps(cfg))
+    output.save_npz(out / "restart.npz", st)
+    before = {f: (out / f).read_text() for f in ("summary.json", "config.json")}
+    with pytest.raises(ConfigError, match=r"'t_end': value 0\.01 is before"):
+        run(get("hydrostatic"), {"t_end": "0.01"}, out, restart=out / "restart.npz", quiet=True)
+    assert {f: (out / f).read_text() for f in before} == before
 
 
 class SlowFirstStep(Hydrostatic):
