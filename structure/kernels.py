@@ -433,7 +433,8 @@ def energy_step(m_ke, v_old, v, alpha, free, first, hk, a_force, m, f_damp, du_p
     is exactly conserved by central difference for an undamped linear system. After a
     change of step size, wb = dt(n-1) / (dt(n-1) + dt(n)) != 1/2, the velocity at t(n) is
     interpolated in time, vb = (1 - wb) v(n-1/2) + wb v(n+1/2), and KE = m (vb^2 - (v(n+1/2)
-    - v(n-1/2))^2 / 4) / 2 (the same as the product for wb = 1/2, exact in free fall);
+    - v(n-1/2))^2 / 4) / 2 (the same as the product for wb = 1/2; in free fall the velocity at
+    t(n) is exact and the balance keeps the method's offset m g^2 h^2 / 8);
     reactions of prescribed DOFs r = m (v+ - v-) / hk - a_force;
     damping force f_dmp = f_damp (stiffness part) - alpha m (v- + v+) / 2, the alpha part on
     integrated DOFs only (free > 0: on a prescribed DOF it is not applied, the reaction

@@ -32,14 +32,15 @@ g0-g2; the deep pressure; the tracers' vertical velocity and drift along the hea
 * ``crest_line_rms_rel``: RMS(eta_g3 - eta_g0)/a: two gauges on one crest line read one
   signal in the theory.
 
-At exactly 45 degrees the square tank is symmetric under x <-> y, and so is the wave: the
-heading cannot drift and heading_error_deg is zero by symmetry; other headings test it
-(tests/cases/test_stokes_3d.py: 30 degrees).
+At exactly 45 degrees the square tank is symmetric under x <-> y, and so is the wave, which
+keeps it from turning as a whole (the measured heading_error_deg, 1e-4 to 8e-4 degrees, is the
+crest lines' own waviness between g0 and g3); headings off the diagonals test the generator
+harder (tests/cases/test_stokes_3d.py: 30 degrees).
 
 Cost and accuracy (benchmarks/waves/README.md section 12): dx = 1 m (H/dx 4, the default) holds
 97,344 particles, 0.37 s per step on 2 threads, about 2.6 min per period; over 5 periods the
 errors lie within or beside those of the 2D scene at dx 0.75 and 1.5 m (developed start:
-height 0.030, w_tracer_rms 0.135, drift 0.24).
+height 0.030, w_tracer_rms 0.065, drift 0.24).
 """
 from __future__ import annotations
 

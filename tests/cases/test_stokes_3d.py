@@ -70,7 +70,7 @@ def test_developed_wave_at_30_degrees_travels_along_its_heading(tmp_path):
     degrees (no mirror symmetry of the tank forces the heading, as it would at 45). Measured
     (this code): heading 0.0022 degrees off, wave length 1.2 % off, the gauge on the crest line
     L/3 across reads the same elevation to 1e-4 a; tracers' vertical velocity 6.2 % of a sigma
-    from the Lagrangian and 6.9 % from the Eulerian theory. Bounds about 2-3 times these."""
+    from the Lagrangian and 6.9 % from the Eulerian theory. Bounds 2-5 times these."""
     sc = get("stokes-73.5-3d")
     cfg = {"dx": 2.0, "developed": True, "heading": 30.0, "output_dt": 0.0, "progress_s": 0.0}
     T = sc.wave(sc.resolve(cfg)).T

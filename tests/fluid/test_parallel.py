@@ -167,8 +167,9 @@ def test_restart_on_another_rank_count(tmp_path):
 
 
 def test_restart_keeps_the_given_cuts(tmp_path):
-    """A solver given its decomposition (cut at 0.6 a, no rebalance) that loads a state kept
-    those cuts until load_state; then its next list build cut at the particles' median."""
+    """A solver given its decomposition (cut at 0.6 a, no rebalance) keeps those cuts after
+    load_state (its next list build used to cut at the particles' median instead), and the
+    continued run equals the uninterrupted one bit for bit."""
     rf = tmp_path / "state.npz"
     opts = dict(cuts=0.6 * A, threshold=1e9)
     full = driver(2, "dambreak", tmp_path / "a.npz", steps=4, restart_at=2, restart_file=rf, **opts)
