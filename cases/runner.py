@@ -7,8 +7,9 @@ An unstable run writes last_good.npz, a last frame and a summary with status "un
 then stops with its message. A Ctrl-C (the step in progress finishes first) or an unexpected
 error writes a summary with status "interrupted" or "failed" and the error, and restart.npz of
 the last step's end (or last_good.npz when stopped inside a step), then re-raises. A finished
-run's summary has status "completed"; the summary of an earlier run in ``out`` is removed at
-the start. ``restart`` continues a saved state: only run-control parameters (RUN_PARAMS: t_end,
+run's summary has status "completed"; the records of an earlier run in ``out`` (its summary,
+and for a new run its restart.npz, last_good.npz and the frames its .pvd files list) are
+removed at the start. ``restart`` continues a saved state: only run-control parameters (RUN_PARAMS: t_end,
 intervals, max_steps) may then differ from the saved ones, and not to an end the state is past.
 config.json and the summary name the run (``run_id``, kept by a continuation): a continuation
 keeps the earlier ParaView frames only in a folder whose config.json names its run.
@@ -108,6 +109,8 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         except OSError as exc:
             raise ConfigError(f"cannot create the output folder {out}: {exc.strerror or exc}") from None
         (out / "summary.json").unlink(missing_ok=True)  # an earlier run's record is not this run's
+        if state is None:
+            _remove_earlier_run(out)
     t_wall0 = time.perf_counter()
     code = code_digest()  # the sources as the run starts (an edit during a long run is not its code)
     model = scene.build(cfg)
@@ -303,6 +306,25 @@ def _restart_values(scene: Scene, saved: dict, values: dict, restart) -> dict:
                 f"with --restart only the run-control parameters may change: {', '.join(RUN_CONTROL)}")
         merged[key] = new
     return merged
+
+
+def _remove_earlier_run(out: Path) -> None:
+    """The files an earlier run left in ``out`` that a new run would not overwrite and that
+    would pass for its own: restart.npz, last_good.npz and every frame of its .pvd series
+    (the .pvd files too; the CSV series and config.json are rewritten)."""
+    import xml.etree.ElementTree as ET
+    for name in (RESTART_FILE, "last_good.npz"):
+        (out / name).unlink(missing_ok=True)
+    for pvd in out.glob("*.pvd"):
+        try:
+            files = [e.get("file") for e in ET.parse(pvd).getroot().iter("DataSet")]
+        except (ET.ParseError, OSError):
+            files = []
+        for f in files:
+            path = (out / str(f)).resolve()
+            if f and out.resolve() in path.parents:  # only files inside the folder
+                path.unlink(missing_ok=True)
+        pvd.unlink(missing_ok=True)
 
 
 def _saved_clock(state) -> tuple[float, float] | None:

@@ -194,3 +194,22 @@ def test_interrupted_report_says_how_to_resume(tmp_path, capsys, monkeypatch):
     assert rc == 130
     err = capsys.readouterr().err
     assert "interrupted" in err and str(tmp_path / "r") in err and "resumes" in err
+
+
+def test_a_new_run_removes_what_an_earlier_run_left_in_its_folder(saved, tmp_path):
+    """A fresh run into a folder that holds another run's restart.npz, last_good.npz and more
+    ParaView frames than it writes itself: those would pass for its own, so they go."""
+    import shutil
+    out = tmp_path / "reused"
+    shutil.copytree(saved[0], out)
+    (out / "last_good.npz").write_bytes((out / "restart.npz").read_bytes())
+    old = sorted(p.name for p in (out / "particles").iterdir())
+    assert len(old) >= 3 and (out / "restart.npz").exists()
+    (out / "notes.txt").write_text("mine")
+    s = run(get("hydrostatic"), {**BASE, "restart_dt": 0.0, "output_dt": 0.0}, out, quiet=True)
+    assert s["status"] == "completed"
+    assert not (out / "restart.npz").exists() and not (out / "last_good.npz").exists()
+    listed = [f.name for _, f in pvd_frames(out)]
+    assert sorted(p.name for p in (out / "particles").iterdir()) == sorted(listed)
+    assert len(listed) == 2 and len(listed) < len(old)  # first and last frame only
+    assert (out / "notes.txt").read_text() == "mine"  # what no run wrote stays
