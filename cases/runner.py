@@ -113,7 +113,11 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             _remove_earlier_run(out)
     t_wall0 = time.perf_counter()
     code = code_digest()  # the sources as the run starts (an edit during a long run is not its code)
-    model = scene.build(cfg)
+    try:
+        model = scene.build(cfg)
+    except MemoryError as exc:  # the solvers' size check, or numpy refusing an allocation
+        raise ConfigError(f"scene '{scene.name}' with these parameters does not fit in memory: "
+                          f"{exc or 'out of memory while building'}") from None
     if (cfg["restart_dt"] > 0 or state is not None) and not getattr(model, "restartable", True):
         raise ConfigError(f"scene '{scene.name}' cannot be restarted here (restart of coupled runs under "
                           f"mpiexec is not implemented): restart_dt must be 0 (is {cfg['restart_dt']!r}) "

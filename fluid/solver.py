@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 from dataclasses import asdict, dataclass, field
 
 import numba
@@ -23,6 +24,33 @@ from .particles import Kind, Particles
 
 class StabilityError(RuntimeError):
     """The run became unstable; the message names step, time, particle and quantity."""
+
+
+def memory_estimate(cfg: "FluidConfig", n: int) -> float:
+    """Bytes a solver of n rows needs, about: 200 per row for the particle arrays and scratch,
+    and 16 per entry of the Verlet lists (full and half lists, compacted pairs), at
+    (4/3 pi or pi) (r_c/dx)^dim entries per row inside the fluid, r_c = (2 + skin) h
+    (measured: 1.9 kB per row in the 3D dam break of fluid.bench, 1.2 kB in 2D, the
+    numba compilation included; this gives 2.2 and 0.7 kB)."""
+    rc = (SUPPORT + cfg.skin) * cfg.h_factor
+    entries = (4.0 / 3.0 * math.pi * rc ** 3) if cfg.dim == 3 else math.pi * rc ** 2
+    return n * (200.0 + 16.0 * entries)
+
+
+def check_memory(cfg: "FluidConfig", n: int) -> None:
+    """MemoryError (naming the count, the spacing and the memory) when n rows would not fit in
+    this machine's physical memory: a too fine spacing stops here, not in the kernel's
+    out-of-memory killer hours later."""
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not a POSIX system: no check
+        return
+    need = memory_estimate(cfg, n)
+    if need > total:
+        raise MemoryError(
+            f"fluid: {n} particles at dx = {cfg.dx!r} m need about {need / 2**30:.1f} GiB, more than "
+            f"this machine's {total / 2**30:.1f} GiB; allowed: about {int(n * total / need)} "
+            f"particles here (a larger dx), or more ranks on more machines")
 
 
 @dataclass
@@ -132,6 +160,7 @@ class FluidSolver:
     def __init__(self, cfg: FluidConfig, P: Particles, walls: Walls | None = None,
                  gauges=None, allreduce_min=None):
         cfg.check()
+        check_memory(cfg, P.n_local)
         self.cfg, self.P = cfg, P
         self.walls = walls or Walls()
         self.walls.periodic = tuple(cfg.periodic)

@@ -213,3 +213,17 @@ def test_a_new_run_removes_what_an_earlier_run_left_in_its_folder(saved, tmp_pat
     assert sorted(p.name for p in (out / "particles").iterdir()) == sorted(listed)
     assert len(listed) == 2 and len(listed) < len(old)  # first and last frame only
     assert (out / "notes.txt").read_text() == "mine"  # what no run wrote stays
+
+
+class TooBig(Hydrostatic):
+    """The hydrostatic tank whose build runs out of memory (as a too fine dx does)."""
+
+    def build(self, cfg):
+        from fluid.solver import check_memory, FluidConfig
+        check_memory(FluidConfig(dim=3, dx=cfg["dx"]), 10 ** 11)
+
+
+def test_a_scene_too_big_for_the_memory_is_a_parameter_error(tmp_path):
+    with pytest.raises(ConfigError, match=r"scene 'hydrostatic' with these parameters does not fit in "
+                                          r"memory: fluid: 100000000000 particles"):
+        run(TooBig(), {"t_end": "0.01"}, tmp_path / "o", quiet=True)

@@ -392,3 +392,16 @@ def test_wall_density_follows_the_fluid_only():
     S._continuity()
     top = w[P.x[w, 1] > -dx]
     assert np.all(P.drho[top] > 0.0) and np.all(P.drho[far] == 0.0)
+
+
+def test_a_spacing_too_fine_for_the_memory_stops_before_allocating():
+    """check_memory: a solver of 1e11 rows needs far more than any machine here; refused with
+    the count, the spacing and the allowed count (the runner turns it into a parameter error:
+    tests/cases/test_run_edges.py). The estimate itself: 2.2 kB per row in 3D at h = 1.3 dx."""
+    from fluid.solver import check_memory, memory_estimate
+    cfg = FluidConfig(dim=3, dx=1e-4)
+    assert memory_estimate(cfg, 1000) / 1000 == pytest.approx(200 + 16 * 4 / 3 * math.pi * 3.12 ** 3)
+    with pytest.raises(MemoryError, match=r"fluid: 100000000000 particles at dx = 0.0001 m need about .* GiB, "
+                                          r"more than this machine's .* GiB; allowed: about \d+ particles"):
+        check_memory(cfg, 10 ** 11)
+    check_memory(cfg, 10 ** 5)  # the bench's size passes
