@@ -7,9 +7,9 @@ An unstable run writes last_good.npz, a last frame and a summary with status "un
 then stops with its message. A Ctrl-C (the step in progress finishes first) or an unexpected
 error writes a summary with status "interrupted" or "failed" and the error, and restart.npz of
 the last step's end (or last_good.npz when stopped inside a step), then re-raises. A finished
-run's summary has status "completed"; the records of an earlier run in ``out`` (its summary,
-and for a new run its restart.npz, last_good.npz and the frames its .pvd files list) are
-removed at the start. ``restart`` continues a saved state: only run-control parameters (RUN_PARAMS: t_end,
+run's summary has status "completed"; the summary of an earlier run in ``out`` is removed at
+the start, and once the model is built a new run also removes that run's restart.npz,
+last_good.npz and the frames its .pvd files list. ``restart`` continues a saved state: only run-control parameters (RUN_PARAMS: t_end,
 intervals, max_steps) may then differ from the saved ones, and not to an end the state is past.
 config.json and the summary name the run (``run_id``, kept by a continuation): a continuation
 keeps the earlier ParaView frames only in a folder whose config.json names its run.
@@ -109,8 +109,6 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         except OSError as exc:
             raise ConfigError(f"cannot create the output folder {out}: {exc.strerror or exc}") from None
         (out / "summary.json").unlink(missing_ok=True)  # an earlier run's record is not this run's
-        if state is None:
-            _remove_earlier_run(out)
     t_wall0 = time.perf_counter()
     code = code_digest()  # the sources as the run starts (an edit during a long run is not its code)
     try:
@@ -123,7 +121,9 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
                           f"mpiexec is not implemented): restart_dt must be 0 (is {cfg['restart_dt']!r}) "
                           f"and no --restart")
     config = {"scene": scene.name, "parameters": cfg, "run_id": run_id}
-    if root:
+    if root:  # the model exists: the folder is this run's (a refused build kept the earlier files)
+        if state is None:
+            _remove_earlier_run(out)
         output.write_json(out / "config.json", config)
 
     series: dict[str, output.CsvSeries] = {}
