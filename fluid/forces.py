@@ -18,7 +18,9 @@ lists, each pair once (symmetric.py, same equations, sharing the pair helpers be
   not diffused:  + delta h c0 sum_j 2 (rho_ji - rho^H_ji) (x_ji . grad_i W_ij)/|x_ij|^2 V_j,
   rho^H_ji = rho0 g.x_ji / c0^2  (fluid-fluid pairs)
 
-and the quantities of the time-step limits (integrator.py). Boundary rows get D rho/Dt only,
+and the quantities of the time-step limits (integrator.py). List positions k and rows j are
+unsigned in the pair loops, so that numba drops its negative-index wrap-around on every
+gathered array (symmetric.py). Boundary rows get D rho/Dt only,
 summed over their fluid neighbours (dynamic boundary particles, Crespo et al. 2007, CMC 5):
 their motion is prescribed, and walls that deform among themselves (a wave floor) must not
 compress themselves. The lists give a wall row its fluid neighbours only (neighbours.py).
@@ -27,6 +29,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .kernels import CUBIC, dw_dq_select, w
@@ -109,9 +112,10 @@ def continuity(x, v, rho, m, V, kind, i0, i1, nbr_start, nbr, kernel_id, h, s,
         diffuse = dcoef != 0.0 and fluid_i  # delta = 0: the term is not computed
         dr = 0.0
         dd = 0.0
-        kk = nbr_start[i]
-        for k in range(nbr_start[i], nbr_start[i + 1]):
-            j = nbr[k]
+        k0 = np.uint64(nbr_start[i])
+        kk = k0
+        for k in range(k0, np.uint64(nbr_start[i + 1])):
+            j = np.uint64(nbr[k])
             d0 = xi0 - x[j, 0]
             d1 = xi1 - x[j, 1]
             d2 = xi2 - x[j, 2]
@@ -126,13 +130,13 @@ def continuity(x, v, rho, m, V, kind, i0, i1, nbr_start, nbr, kernel_id, h, s,
             pair_F[kk, 0] = F
             pair_F[kk, 1] = vdotx
             pair_j[kk] = j
-            kk += 1
+            kk += np.uint64(1)
             dr += m[j] * vdotx * F
             if diffuse and kind[j] == FLUID:
                 # x_ji . grad_i W_ij / (r^2 + eta^2) = -r2 F r D
                 dd += ((rho[j] - rhoi) + (gh0 * d0 + gh1 * d1 + gh2 * d2)) * (-r2 * F) * r * D * V[j]
         drho[i] = dr + dcoef * dd
-        n_int[i] = kk - nbr_start[i]
+        n_int[i] = np.int64(kk - k0)
 
 
 @njit(**KERNEL_OPTS)
@@ -148,8 +152,9 @@ def xsph(x, v, rho, m, kind, i0, i1, nbr_start, pair_j, n_int, kernel_id, h, s, 
         xs2 = 0.0
         if kind[i] == FLUID:
             rhoi = rho[i]
-            for k in range(nbr_start[i], nbr_start[i] + n_int[i]):
-                j = pair_j[k]
+            k0 = np.uint64(nbr_start[i])
+            for k in range(k0, k0 + np.uint64(n_int[i])):
+                j = np.uint64(pair_j[k])
                 if kind[j] != FLUID:
                     continue
                 d0 = x[i, 0] - x[j, 0]
@@ -197,9 +202,10 @@ def momentum(x, v, rho, pr, c, m, kind, i0, i1, nbr_start, pair_j, n_int, pair_F
         ay = 0.0
         az = 0.0
         phimax = 0.0
-        for k in range(nbr_start[i], nbr_start[i] + n_int[i]):
+        k0 = np.uint64(nbr_start[i])
+        for k in range(k0, k0 + np.uint64(n_int[i])):
             F = pair_F[k, 0]
-            j = pair_j[k]
+            j = np.uint64(pair_j[k])
             d0 = xi0 - x[j, 0]
             d1 = xi1 - x[j, 1]
             d2 = xi2 - x[j, 2]
@@ -237,8 +243,8 @@ def shepard_density(x, rho, m, kind, n_local, nbr_start, nbr, kernel_id, h, s, o
             continue
         num = m[i] * w0
         den = m[i] / rho[i] * w0
-        for k in range(nbr_start[i], nbr_start[i + 1]):
-            j = nbr[k]
+        for k in range(np.uint64(nbr_start[i]), np.uint64(nbr_start[i + 1])):
+            j = np.uint64(nbr[k])
             if kind[j] != FLUID:
                 continue
             d0 = x[i, 0] - x[j, 0]

@@ -84,7 +84,8 @@ def _count(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclud
         for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
             for cy in range(max(iy - reach, 0), min(iy + reach + 1, ncell[1])):
                 row = (cz * ncell[1] + cy) * ncell[0]
-                for s in range(start[row + max(ix - reach, 0)], start[row + min(ix + reach + 1, ncell[0])]):
+                for s in range(np.uint64(start[row + max(ix - reach, 0)]),
+                               np.uint64(start[row + min(ix + reach + 1, ncell[0])])):
                     d0 = q0 - xs[s, 0]
                     d1 = q1 - xs[s, 1]
                     d2 = q2 - xs[s, 2]
@@ -116,7 +117,8 @@ def _fill(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude
         for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
             for cy in range(max(iy - reach, 0), min(iy + reach + 1, ncell[1])):
                 row = (cz * ncell[1] + cy) * ncell[0]
-                for s in range(start[row + max(ix - reach, 0)], start[row + min(ix + reach + 1, ncell[0])]):
+                for s in range(np.uint64(start[row + max(ix - reach, 0)]),
+                               np.uint64(start[row + min(ix + reach + 1, ncell[0])])):
                     d0 = q0 - xs[s, 0]
                     d1 = q1 - xs[s, 1]
                     d2 = q2 - xs[s, 2]
@@ -202,22 +204,25 @@ def half_lists(nbr_start, nbr, kind, n):
     the one in the list of the lower row; keep every entry of a ghost row (j >= n), whose twin
     is in another local row's list. Returns (start, rows), the kept entries in list order."""
     start = np.zeros(n + 1, dtype=np.int64)
+    nu = np.uint64(n)
     for i in prange(n):
         fi = kind[i] == FLUID
+        iu = np.uint64(i)
         k = 0
-        for e in range(nbr_start[i], nbr_start[i + 1]):
-            j = nbr[e]
-            k += (j >= n) | (fi & ((kind[j] != FLUID) | (j > i)))
+        for e in range(np.uint64(nbr_start[i]), np.uint64(nbr_start[i + 1])):
+            j = np.uint64(nbr[e])
+            k += (j >= nu) | (fi & ((kind[j] != FLUID) | (j > iu)))
         start[i + 1] = k
     for i in range(n):
         start[i + 1] += start[i]
     rows = np.empty(start[n], dtype=nbr.dtype)
     for i in prange(n):
         fi = kind[i] == FLUID
+        iu = np.uint64(i)
         k = start[i]
-        for e in range(nbr_start[i], nbr_start[i + 1]):
-            j = nbr[e]
-            if j >= n or (fi and (kind[j] != FLUID or j > i)):
+        for e in range(np.uint64(nbr_start[i]), np.uint64(nbr_start[i + 1])):
+            j = np.uint64(nbr[e])
+            if j >= nu or (fi and (kind[j] != FLUID or j > iu)):
                 rows[k] = j
                 k += 1
     return start, rows

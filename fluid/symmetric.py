@@ -22,6 +22,11 @@ own list: the results agree with forces.py to round-off, not bit for bit, and a 
 run whose bits must not depend on the rank count keeps the full lists (fluid/parallel.py,
 ``canonical``).
 
+Indices into the lists and rows are unsigned (np.uint64) in the pair loops: numba then skips
+the wrap-around test of negative indices on every gathered array, a quarter of the
+continuity loop's time (the results are the same bits). Mixed signed/unsigned integer
+arithmetic gives a float in numba, so both sides of a comparison are unsigned.
+
 Threads: the rows [i0, i1) are cut into ``acc.shape[0]`` contiguous chunks, one per thread;
 a chunk adds its own rows' sums to the output and scatters into its own buffer ``acc[c]``,
 merged by :func:`merge` once every row range of the stage is done. With one chunk ``acc`` is
@@ -31,6 +36,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .forces import FLUID, KERNEL_OPTS, kernel_gradient, viscosity
@@ -53,6 +59,7 @@ def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, 
     gh1 = rho0 * g[1] / (c0 * c0)
     gh2 = rho0 * g[2] / (c0 * c0)
     nchunk = acc.shape[0]
+    nl = np.uint64(n_local)
     for c in prange(nchunk):
         for i in range(i0 + (i1 - i0) * c // nchunk, i0 + (i1 - i0) * (c + 1) // nchunk):
             xi0 = x[i, 0]
@@ -67,9 +74,10 @@ def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, 
             diffuse = dcoef != 0.0 and kind[i] == FLUID
             dr = 0.0
             dd = 0.0
-            kk = hstart[i]
-            for k in range(hstart[i], hstart[i + 1]):
-                j = hnbr[k]
+            k0 = np.uint64(hstart[i])
+            kk = k0
+            for k in range(k0, np.uint64(hstart[i + 1])):
+                j = np.uint64(hnbr[k])
                 d0 = xi0 - x[j, 0]
                 d1 = xi1 - x[j, 1]
                 d2 = xi2 - x[j, 2]
@@ -84,7 +92,7 @@ def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, 
                 pair_F[kk, 0] = F
                 pair_F[kk, 1] = vdotx
                 pair_j[kk] = j
-                kk += 1
+                kk += np.uint64(1)
                 vf = vdotx * F
                 dr += m[j] * vf
                 to_j = mi * vf
@@ -92,10 +100,10 @@ def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, 
                     b = ((rho[j] - rhoi) + (gh0 * d0 + gh1 * d1 + gh2 * d2)) * (-r2 * F) * r * D
                     dd += b * V[j]
                     to_j -= dcoef * b * Vi
-                if j < n_local:
+                if j < nl:
                     acc[c, j] += to_j
             drho[i] += dr + dcoef * dd
-            n_int[i] = kk - hstart[i]
+            n_int[i] = np.int64(kk - k0)
 
 
 @njit(**KERNEL_OPTS)
@@ -111,6 +119,7 @@ def momentum(x, v, rho, pr, c, m, kind, i0, i1, n_local, hstart, pair_j, n_int, 
     # max |phi| enters the time step through beta only (integrator.step_limit)
     track_phi = beta > 0.0
     nchunk = acc.shape[0]
+    nl = np.uint64(n_local)
     for ch in prange(nchunk):
         for i in range(i0 + (i1 - i0) * ch // nchunk, i0 + (i1 - i0) * (ch + 1) // nchunk):
             if kind[i] != FLUID:
@@ -126,9 +135,10 @@ def momentum(x, v, rho, pr, c, m, kind, i0, i1, n_local, hstart, pair_j, n_int, 
             ay = 0.0
             az = 0.0
             phi_i = 0.0
-            for k in range(hstart[i], hstart[i] + n_int[i]):
+            k0 = np.uint64(hstart[i])
+            for k in range(k0, k0 + np.uint64(n_int[i])):
                 F = pair_F[k, 0]
-                j = pair_j[k]
+                j = np.uint64(pair_j[k])
                 d0 = xi0 - x[j, 0]
                 d1 = xi1 - x[j, 1]
                 d2 = xi2 - x[j, 2]
@@ -141,7 +151,7 @@ def momentum(x, v, rho, pr, c, m, kind, i0, i1, n_local, hstart, pair_j, n_int, 
                         coef += pi_ij
                         if track_phi:
                             phi_i = phi_i if phi_i > phi else phi
-                            if j < n_local and phi > acc_phi[ch, j]:
+                            if j < nl and phi > acc_phi[ch, j]:
                                 acc_phi[ch, j] = phi
                 coef *= F
                 f0 = coef * d0
@@ -151,7 +161,7 @@ def momentum(x, v, rho, pr, c, m, kind, i0, i1, n_local, hstart, pair_j, n_int, 
                 ax -= mj * f0
                 ay -= mj * f1
                 az -= mj * f2
-                if j < n_local:  # a wall partner's sum is dropped by finish_momentum
+                if j < nl:  # a wall partner's sum is dropped by finish_momentum
                     acc[ch, j, 0] += mi * f0
                     acc[ch, j, 1] += mi * f1
                     acc[ch, j, 2] += mi * f2
@@ -168,6 +178,7 @@ def xsph(x, v, rho, m, kind, n_local, hstart, pair_j, n_int, kernel_id, h, s, ep
     ``dx_xsph`` and ``acc`` are zeroed here (one call per step, no row split)."""
     inv_h = 1.0 / h
     nchunk = acc.shape[0]
+    nl = np.uint64(n_local)
     for i in prange(n_local):
         dx_xsph[i, 0] = 0.0
         dx_xsph[i, 1] = 0.0
@@ -181,8 +192,9 @@ def xsph(x, v, rho, m, kind, n_local, hstart, pair_j, n_int, kernel_id, h, s, ep
             xs0 = 0.0
             xs1 = 0.0
             xs2 = 0.0
-            for k in range(hstart[i], hstart[i] + n_int[i]):
-                j = pair_j[k]
+            k0 = np.uint64(hstart[i])
+            for k in range(k0, k0 + np.uint64(n_int[i])):
+                j = np.uint64(pair_j[k])
                 if kind[j] != FLUID:
                     continue
                 d0 = x[i, 0] - x[j, 0]
@@ -196,7 +208,7 @@ def xsph(x, v, rho, m, kind, n_local, hstart, pair_j, n_int, kernel_id, h, s, ep
                 xs0 += m[j] * u0
                 xs1 += m[j] * u1
                 xs2 += m[j] * u2
-                if j < n_local:
+                if j < nl:
                     acc[ch, j, 0] -= mi * u0
                     acc[ch, j, 1] -= mi * u1
                     acc[ch, j, 2] -= mi * u2
