@@ -27,7 +27,8 @@ the wrap-around test of negative indices on every gathered array, a quarter of t
 continuity loop's time (the results are the same bits). Mixed signed/unsigned integer
 arithmetic gives a float in numba, so both sides of a comparison are unsigned.
 
-Threads: the rows [i0, i1) are cut into ``acc.shape[0]`` contiguous chunks, one per thread;
+Threads: the rows [i0, i1) are cut into ``acc.shape[0]`` contiguous chunks of about equal
+list entries (:func:`cut`), one per thread;
 a chunk adds its own rows' sums to the output and scatters into its own buffer ``acc[c]``,
 merged by :func:`merge` once every row range of the stage is done. With one chunk ``acc`` is
 the output itself (a (1, n) view), and nothing is merged.
@@ -41,6 +42,19 @@ from numba import njit, prange
 
 from .forces import FLUID, KERNEL_OPTS, kernel_gradient, viscosity
 from .kernels import CUBIC, w
+
+
+@njit(cache=True, inline="always")
+def cut(start, i0, i1, c, nchunk):
+    """First row of chunk c of the rows [i0, i1) cut into nchunk chunks of about equal list
+    entries (start: the lists' row offsets). Equal row counts would not do: wall rows own few
+    pairs, and where they gather the threads' shares differed by 41 / 59 % (3D bench)."""
+    if c <= 0:
+        return i0
+    if c >= nchunk:
+        return i1
+    e = start[i0] + (start[i1] - start[i0]) * c // nchunk
+    return i0 + np.searchsorted(start[i0:i1 + 1], e)
 
 
 @njit(**KERNEL_OPTS)
@@ -61,7 +75,7 @@ def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, 
     nchunk = acc.shape[0]
     nl = np.uint64(n_local)
     for c in prange(nchunk):
-        for i in range(i0 + (i1 - i0) * c // nchunk, i0 + (i1 - i0) * (c + 1) // nchunk):
+        for i in range(cut(hstart, i0, i1, c, nchunk), cut(hstart, i0, i1, c + 1, nchunk)):
             xi0 = x[i, 0]
             xi1 = x[i, 1]
             xi2 = x[i, 2]
@@ -121,7 +135,7 @@ def momentum(x, v, rho, pr, c, m, kind, i0, i1, n_local, hstart, pair_j, n_int, 
     nchunk = acc.shape[0]
     nl = np.uint64(n_local)
     for ch in prange(nchunk):
-        for i in range(i0 + (i1 - i0) * ch // nchunk, i0 + (i1 - i0) * (ch + 1) // nchunk):
+        for i in range(cut(hstart, i0, i1, ch, nchunk), cut(hstart, i0, i1, ch + 1, nchunk)):
             if kind[i] != FLUID:
                 continue
             xi0 = x[i, 0]
@@ -184,7 +198,7 @@ def xsph(x, v, rho, m, kind, n_local, hstart, pair_j, n_int, kernel_id, h, s, ep
         dx_xsph[i, 1] = 0.0
         dx_xsph[i, 2] = 0.0
     for ch in prange(nchunk):
-        for i in range(n_local * ch // nchunk, n_local * (ch + 1) // nchunk):
+        for i in range(cut(hstart, 0, n_local, ch, nchunk), cut(hstart, 0, n_local, ch + 1, nchunk)):
             if kind[i] != FLUID:
                 continue
             rhoi = rho[i]

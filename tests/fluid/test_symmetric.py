@@ -97,3 +97,22 @@ def test_symmetric_loops_match_the_full_lists(dim, threads):
     for key in ("x", "v", "rho"):
         assert np.abs(s_sym[key] - s_full[key]).max() < 1e-10 * max(1.0, np.abs(s_full[key]).max()), key
     assert not np.array_equal(f_sym["drho"], f_full["drho"])  # the sums ran in another order
+
+
+def test_thread_chunks_cover_the_rows_in_order_with_equal_list_shares():
+    from fluid.symmetric import cut
+    rng = np.random.default_rng(3)
+    # rows with 0-80 entries, a run of empty rows (walls) in the first half
+    counts = rng.integers(0, 80, 1000)
+    counts[100:400] = 0
+    start = np.concatenate([[0], np.cumsum(counts)])
+    for i0, i1 in ((0, 1000), (250, 900), (5, 5)):
+        for nchunk in (1, 2, 3, 8):
+            b = [cut(start, i0, i1, c, nchunk) for c in range(nchunk + 1)]
+            assert b[0] == i0 and b[-1] == i1 and all(x <= y for x, y in zip(b, b[1:]))
+            share = np.diff(start[b]) / max(start[i1] - start[i0], 1)
+            if i1 > i0:
+                # each chunk within one row (at most 79 entries) of an equal share
+                assert np.all(np.abs(share - 1 / nchunk) <= 80 / (start[i1] - start[i0]))
+    # equal row counts would split this about 29 / 71 (the empty rows are in the first half)
+    assert cut(start, 0, 1000, 1, 2) > 500
