@@ -37,6 +37,17 @@ free wave the ramp leaves (5.5-6.5 % of H, period about 3.1-3.6 T) over the 7-pe
 with the beat fitted out the ramped waves grow 1-4 % per 10 periods like the developed ones
 (section 9, ``diagnose.py beat``).
 
+``floor = faces``: the floor is a chain of structure faces instead of wall particles (the
+paper's structure-face walls; issue "structure faces with prescribed motion"): nodes every dx
+along y = -d over [-L, 2L] (the chain cannot wrap round the periodic box, so it reaches one
+wave length past it on each side and t_end is bounded by the floor's Stokes drift), each node
+prescribed on its label's Lagrangian orbit under the same ramp, one-sided faces with normals
+up, coupled to the water by penalty contact with kernel completion and contact damping 1.0
+(coupling/contact.py). Measured against the particle floor (stokes-73.5, developed start,
+3 periods): H/dx 8: height_error_rel 0.071 / 0.034, w_tracer_rms_rel 0.130 / 0.061,
+p_deep_error_rel 0.29 / 0.07; H/dx 16: 0.052 / 0.039, 0.082 / 0.056, 0.18 / 0.05 (the deep
+gauge carries the penalty contact's acoustic noise; benchmarks/waves/README.md section 13).
+
 Starts: ``developed = false`` ramps the floor over ``ramp_periods`` (default 2, as the paper).
 By default (``twin_ramp = true``) the ramp is two half-amplitude half-cosine ramps
 pi/(sigma - sigma_d) = 1.55 T apart (0.45 T each), whose free waves of the layer cancel to leading
@@ -73,6 +84,9 @@ import math
 
 import numpy as np
 
+from coupling.contact import ContactConfig
+from coupling.coupled import Coupled
+from coupling.transport import make_transport
 from fluid import eos as eos_mod
 from fluid.boundaries import Walls
 from fluid.gauges import Gauges, LevelGauge, PressureGauge
@@ -83,8 +97,11 @@ from fluid.solver import FluidSolver
 from fluid.stokes import StokesError, StokesWave
 from fluid.wavemaker import WaveMaker, developed_start, quiet_ramp_time, twin_ramp_times
 
+from structure import BeamSection, Material, Structure, StructureMesh
+
 from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
 from ..scene import ConfigError, Param, Scene
+from .floating_box import CoupledModel
 
 G = 9.81
 N_GAUGES = 3
@@ -132,6 +149,12 @@ class StokesScene(Scene):
                   "leading order within 2 periods (fluid/wavemaker.py)"),
             Param("developed", self.developed_default, "start every particle on the developed "
                   "wave (position, velocity, density); no ramp"),
+            Param("floor", "particles", "the moving floor: 'particles' (`layers` rows of wall "
+                  "particles) or 'faces' (a chain of structure faces on the same orbits, penalty "
+                  "contact, coupling/; 2D, one process)", choices=("particles", "faces")),
+            Param("contact_damping", 1.0, "floor = faces: contact damping zeta [-]", lo=0.0, hi=2.0),
+            Param("completion", True, "floor = faces: fill the fluid kernel behind the floor with "
+                  "virtual points (coupling/contact.py)"),
             Param("t_end", round(10.0 * T, 6), "simulated end time [s] (10 wave periods)", lo=0.0),
             Param("output_dt", round(T, 6), "interval of ParaView frames [s] (one period)", lo=0.0),
             Param("sample_dt", round(T / 50.0, 6), "interval of gauge and tracer samples [s]", lo=0.0),
@@ -174,7 +197,17 @@ class StokesScene(Scene):
                                   f"{name}/dx a whole number")
         if cfg["L"] / dx < 16:
             raise ConfigError(f"parameter 'dx': value {dx!r}; allowed: dx <= L/16 = {cfg['L'] / 16!r}")
-        self.wave(cfg)
+        wave = self.wave(cfg)
+        if cfg["floor"] == "faces":
+            # the face chain spans [-L, 2L] and drifts with the floor's Stokes drift; the water
+            # in [0, L) must stay over it (a chain cannot wrap round the periodic box)
+            d = cfg["depth"]
+            room = cfg["L"] - wave.a * math.exp(-wave.k * d) - 4.0 * cfg["h_factor"] * dx
+            drift = float(wave.stokes_drift(-d))
+            if drift * cfg["t_end"] > room:
+                raise ConfigError(f"parameter 't_end': value {cfg['t_end']!r} lets the floor faces "
+                                  f"drift {drift * cfg['t_end']:.4g} m; allowed with floor = faces: "
+                                  f"t_end <= {room / drift:.6g} s (the chain reaches L past the box)")
 
     def t_ramp(self, cfg, wave) -> float:
         return self.ramp_times(cfg, wave)[0]
@@ -216,11 +249,15 @@ class StokesScene(Scene):
         periodic = [(0, 0.0, L)]
         fc.periodic = periodic
         water = lattice((0.0, -d), (L, 0.0), dx, 2)
-        floor = box_walls((0.0, -d), (L, 0.0), dx, 2, cfg["layers"], sides=[(1, 0)])
+        faces = cfg["floor"] == "faces"
+        floor = np.zeros((0, 3)) if faces else box_walls((0.0, -d), (L, 0.0), dx, 2, cfg["layers"],
+                                                         sides=[(1, 0)])
         P = new_particles(water, floor, wall_groups=np.zeros(len(floor), dtype=np.int16))
         eos_id = eos_mod.EOS[fc.eos]
         initialise(P, dx, fc.up, fc.g, eos_id, fc.rho0, fc.c0, fc.gamma, 2)  # masses, still water
         maker, walls = self.wave_floor(cfg, wave, P, fc, 2)
+        if faces:
+            walls = None
         yg = -0.5 * d
         gauges = Gauges(
             pressure=[PressureGauge("p_deep", (0.5 * L, yg, 0.0), radius=2.0 * fc.h)],
@@ -237,7 +274,7 @@ class StokesScene(Scene):
             tracers.append(int(np.argmin(np.sum((water[:, :2] - target) ** 2, axis=1))))
         labels = P.x0[tracers].copy()
         solver = FluidSolver(fc, P, walls=walls, gauges=gauges)
-        model = StokesModel(solver)
+        model = face_floor_model(cfg, maker, solver) if faces else StokesModel(solver)
         model.wave, model.maker, model.tracer_gids, model.tracer_labels = wave, maker, tracers, labels
         model.n_fluid, model.periods, model.p_deep_s = nf, (L,), 0.5 * L * wave.direction[0]
         return model
@@ -287,7 +324,7 @@ class StokesScene(Scene):
         out["mass_error_rel"] = abs(np.nanmean(lev[last]) - np.nanmean(lev[first])) / d \
             if len(t) and t[-1] - t[0] >= 2 * T else nan
         # deep pressure gauge
-        fc = model.solver.cfg
+        fc = model.fluid_cfg
         yg = -0.5 * d
         eos_id = eos_mod.EOS[fc.eos]
         rho_h = eos_mod.hydrostatic_density(-yg, fc.g, eos_id, fc.rho0, fc.c0, fc.gamma)
@@ -421,25 +458,95 @@ class StokesModel(FluidModel):
     the deep pressure gauge along the heading [m])."""
 
     up = 1
+    fluid_cfg = property(lambda self: self.solver.cfg)
 
     def sample(self):
         out = super().sample()
-        P = self.solver.P
-        n = P.n_local
-        row = np.empty(n, dtype=np.int64)
-        row[P.gid[:n]] = np.arange(n)
-        rec = {}
-        pos, vel = ("x", "y", "z")[: self.up + 1], ("u", "v", "w")[: self.up + 1]
-        if self.up == 1:
-            vel = ("u", "w")
-        for j, gid in enumerate(self.tracer_gids):
-            i = row[gid]
-            for ax, c in enumerate(pos):
-                rec[f"tr{j}_{c}"] = float(P.x[i, ax])
-            for ax, c in enumerate(vel):
-                rec[f"tr{j}_{c}"] = float(P.v[i, ax])
-        out["tracers.csv"] = rec
+        out["tracers.csv"] = tracer_record(self.solver.P, self.tracer_gids, self.up)
         return out
+
+
+def tracer_record(P, gids, up: int) -> dict[str, float]:
+    """One row of tracers.csv: position and velocity of the rows with global ids ``gids``
+    (2D: x, y, u, w; 3D: x, y, z, u, v, w; ``up`` the vertical axis)."""
+    n = P.n_local
+    row = np.empty(n, dtype=np.int64)
+    row[P.gid[:n]] = np.arange(n)
+    rec = {}
+    pos, vel = ("x", "y", "z")[: up + 1], ("u", "v", "w")[: up + 1]
+    if up == 1:
+        vel = ("u", "w")
+    for j, gid in enumerate(gids):
+        i = row[gid]
+        for ax, c in enumerate(pos):
+            rec[f"tr{j}_{c}"] = float(P.x[i, ax])
+        for ax, c in enumerate(vel):
+            rec[f"tr{j}_{c}"] = float(P.v[i, ax])
+    return rec
+
+
+#: the face floor's beams carry no load (every DOF is prescribed): soft and heavy, so that
+#: their stable dt (bending of 1 dx long elements) stays well above the fluid's
+FLOOR_E, FLOOR_RHO, FLOOR_THICKNESS = 1.0e6, 1.0e4, 0.1
+
+
+def face_floor_model(cfg, maker: WaveMaker, solver: FluidSolver) -> CoupledModel:
+    """The floor as structure faces (``floor = faces``): nodes every dx along y = -d over
+    [-L, 2L] at their t = 0 positions, each moved on the undisturbed wave's Lagrangian orbit of
+    its label (the same ramp as the wall rows of ``floor = particles``), one-sided faces with
+    their normals up, coupled to the water by penalty contact (coupling/contact.py) with
+    ``contact_damping`` and, with ``completion``, the fluid kernel filled behind the floor.
+    The beams' stiffness and mass play no part (every DOF is prescribed)."""
+    tr = make_transport()
+    if tr.ranks > 1:
+        raise ConfigError("parameter 'floor': value 'faces' runs in one process; allowed under "
+                          "mpiexec: 'particles'")
+    dx, L, d = cfg["dx"], cfg["L"], cfg["depth"]
+    nn = int(round(3.0 * L / dx)) + 1
+    X0 = np.zeros((nn, 3))
+    X0[:, 0] = -L + dx * np.arange(nn)
+    X0[:, 1] = -d
+    start = maker.lagrangian(X0, 0.0)[0]          # developed start: the floor on the wave
+    conn = np.column_stack([np.arange(nn - 1), np.arange(1, nn)])
+    mesh = StructureMesh(start[:, :2], {"line": conn}, {"floor": np.arange(nn)},
+                         {"wet": conn[:, ::-1].copy()})       # (b, a): right-hand normal +y
+    s = Structure(mesh, name="floor")
+    sec = BeamSection.rectangle(Material(FLOOR_E, 0.3, FLOOR_RHO), 1.0, FLOOR_THICKNESS,
+                                plane_strain=True)
+    s.add_beams(sec)
+    s.fix("floor", "rotations")
+    memo = {}
+
+    def u(t, axis):
+        if memo.get("t") != t:
+            memo["t"], memo["u"] = t, maker.lagrangian(X0, t)[0] - start
+        return memo["u"][:, axis]
+    s.prescribe("floor", "ux", lambda t: u(t, 0), kind="displacement")
+    s.prescribe("floor", "uy", lambda t: u(t, 1), kind="displacement")
+    s.finalize()
+    v_floor = maker.wave.a * maker.wave.sigma * math.exp(-maker.wave.k * d)
+    coupled = Coupled(solver, s, "wet", transport=tr,
+                      contact=ContactConfig(damping=cfg["contact_damping"], speed=v_floor),
+                      subcycle=True)
+    if cfg["completion"]:
+        coupled.contact.enable_completion(solver.cfg, coupled.F.xn)
+        # the contact hook already ran once (Coupled's set-up): redo the first step's
+        # accelerations with the completion (as floating-box does)
+        P = solver.P
+        P.a[:P.n_local] -= coupled.F.a_c[:P.n_local]
+        coupled.F.hook(solver)
+
+    def sampler(model):
+        S = model.c.fluid_solver
+        out = {}
+        g = S.sample_gauges()
+        if g:
+            out["gauges.csv"] = g
+        out["tracers.csv"] = tracer_record(S.P, model.tracer_gids, 1)
+        return out
+    model = CoupledModel(coupled, sampler, n_elements=nn - 1)
+    model.up, model.fluid_cfg = 1, solver.cfg
+    return model
 
 
 class Stokes294(StokesScene):

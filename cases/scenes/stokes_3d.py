@@ -108,6 +108,8 @@ class Stokes3D(StokesScene):
         return n, (Lx / n[0], Ly / n[1], d / n[2])
 
     def check(self, cfg):
+        if cfg["floor"] != "particles":
+            raise ConfigError(f"parameter 'floor': value {cfg['floor']!r}; allowed in 3D: 'particles'")
         super().check(cfg)
         wave = self.wave(cfg)
         Lx, Ly = self.lengths(cfg, wave)

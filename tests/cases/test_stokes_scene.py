@@ -132,3 +132,64 @@ def test_wave_floor_keeps_its_pressure():
         n = P.n_local
         worst = max(worst, float(P.p[:n][P.kind[:n] == Kind.BOUNDARY].max()))
     assert worst < 1.5 * p_max, (worst, p_max)
+
+
+def test_face_floor_follows_its_orbit_and_carries_the_water():
+    """floor = faces: every floor node sits on its label's Lagrangian orbit (to round-off) and,
+    over one period of the developed start at dx = 0.75 m, the penalty contact carries the
+    water's weight (measured: 0.9996 of it)."""
+    sc = get("stokes-73.5-developed")
+    cfg = sc.resolve({"dx": "0.75", "output_dt": "0", "floor": "faces"})
+    m = sc.build(cfg)
+    c, w, maker = m.c, m.wave, m.maker
+    nn = c.interface_positions().shape[0]
+    assert nn == round(3 * 73.5 / 0.75) + 1 and m.n_elements == nn - 1
+    X0 = np.zeros((nn, 3))
+    X0[:, 0] = -73.5 + 0.75 * np.arange(nn)
+    X0[:, 1] = -6.0
+    P = c.fluid_solver.P
+    n = P.n_local
+    assert np.all(P.kind[:n] == 0)  # no wall particles
+    weight = float(P.m[:n].sum()) * 9.81
+    imp = tw = worst = 0.0
+    while c.t < w.T:
+        dt = c.dt
+        m.step()
+        Xt = maker.lagrangian(X0, c.t)[0]
+        worst = max(worst, float(np.abs(c.interface_positions()[:, :2] - Xt[:, :2]).max()))
+        imp += dt * float(c.F.f_nodes[:, 1].sum())
+        tw += dt
+    assert worst < 1e-9
+    assert -imp / tw / weight == pytest.approx(1.0, abs=0.01)
+
+
+def test_face_floor_short_coarse_wave(tmp_path):
+    """The test above with the floor as structure faces (kernel completion and contact damping
+    1.0, the defaults). Measured (this code): height 8.3 %, period 0.8 %, crest 7.3 %, trough
+    1.5 %, w 10.4 % (Eulerian 8.3 %), deep pressure 29 % (the penalty contact's acoustic noise),
+    mean level 0.5 % of the depth; the particle floor gives 1.6 / 0.6 / 2.5 / 1.1 / 2.8 / 3.1 /
+    9.6 / 0.4 % (benchmarks/waves/README.md section 13). Bounds about 2.5 x these."""
+    T = math.sqrt(2 * math.pi * 73.5 / 9.81)
+    s = run(get("stokes-73.5-developed"),
+            {"dx": 0.75, "t_end": 2.0 * T, "output_dt": 0.0, "progress_s": 0.0, "floor": "faces"},
+            tmp_path, quiet=True)
+    m = s["metrics"]
+    assert s["status"] == "completed" and s["elements"] == 294
+    bounds = {"height_error_rel": 0.2, "period_error_rel": 0.02, "crest_error_rel": 0.18,
+              "trough_error_rel": 0.04, "w_tracer_rms_rel": 0.25, "w_tracer_rms_euler_rel": 0.2,
+              "p_deep_error_rel": 0.7, "mass_error_rel": 0.0125}
+    for name, bound in bounds.items():
+        assert m[name] < bound, (name, m[name])
+    assert (tmp_path / "structure.pvd").exists() and (tmp_path / "coupling.csv").exists()
+
+
+@pytest.mark.parametrize("scene, values, words", [
+    ("stokes-73.5", {"floor": "faces", "t_end": 1000.0}, ["t_end", "1000", "drift", "t_end <="]),
+    ("stokes-73.5-3d", {"floor": "faces"}, ["floor", "faces", "allowed in 3D"]),
+    ("stokes-73.5", {"floor": "plates"}, ["floor", "plates", "particles", "faces"]),
+])
+def test_face_floor_refusals(scene, values, words):
+    with pytest.raises(ConfigError) as e:
+        get(scene).resolve(values)
+    for w in words:
+        assert w in str(e.value)
