@@ -43,10 +43,11 @@ along y = -d over [-L, 2L] (the chain cannot wrap round the periodic box, so it 
 wave length past it on each side and t_end is bounded by the floor's Stokes drift), each node
 prescribed on its label's Lagrangian orbit under the same ramp, one-sided faces with normals
 up, coupled to the water by penalty contact with kernel completion and contact damping 1.0
-(coupling/contact.py). Measured against the particle floor (stokes-73.5, developed start,
-3 periods): H/dx 8: height_error_rel 0.071 / 0.034, w_tracer_rms_rel 0.130 / 0.061,
-p_deep_error_rel 0.29 / 0.07; H/dx 16: 0.052 / 0.039, 0.082 / 0.056, 0.18 / 0.05 (the deep
-gauge carries the penalty contact's acoustic noise; benchmarks/waves/README.md section 13).
+(coupling/contact.py); with the developed start the faces start with the floor's orbital
+velocity. Measured against the particle floor (stokes-73.5, developed start, 3 periods):
+H/dx 8: height_error_rel 0.069 / 0.034, w_tracer_rms_rel 0.132 / 0.061, p_deep_error_rel
+0.26 / 0.07; H/dx 16: 0.053 / 0.039, 0.092 / 0.056, 0.19 / 0.05 (the deep gauge carries the
+penalty contact's acoustic noise; benchmarks/waves/README.md section 13).
 
 Starts: ``developed = false`` ramps the floor over ``ramp_periods`` (default 2, as the paper).
 By default (``twin_ramp = true``) the ramp is two half-amplitude half-cosine ramps
@@ -506,7 +507,7 @@ def face_floor_model(cfg, maker: WaveMaker, solver: FluidSolver) -> CoupledModel
     X0 = np.zeros((nn, 3))
     X0[:, 0] = -L + dx * np.arange(nn)
     X0[:, 1] = -d
-    start = maker.lagrangian(X0, 0.0)[0]          # developed start: the floor on the wave
+    start, v_start = maker.lagrangian(X0, 0.0)    # developed start: the floor on the wave
     conn = np.column_stack([np.arange(nn - 1), np.arange(1, nn)])
     mesh = StructureMesh(start[:, :2], {"line": conn}, {"floor": np.arange(nn)},
                          {"wet": conn[:, ::-1].copy()})       # (b, a): right-hand normal +y
@@ -524,6 +525,11 @@ def face_floor_model(cfg, maker: WaveMaker, solver: FluidSolver) -> CoupledModel
     s.prescribe("floor", "ux", lambda t: u(t, 0), kind="displacement")
     s.prescribe("floor", "uy", lambda t: u(t, 1), kind="displacement")
     s.finalize()
+    # the nodes' velocity at t = 0 (the developed start's orbital velocity, 0 with a ramp):
+    # Coupled reads it as the faces' first velocity, which the first contact forces (damping,
+    # completion) use; the structure's first step sets it from the prescription itself
+    for axis in range(2):
+        s.v[s.ndn * np.arange(nn) + axis] = v_start[:, axis]
     v_floor = maker.wave.a * maker.wave.sigma * math.exp(-maker.wave.k * d)
     coupled = Coupled(solver, s, "wet", transport=tr,
                       contact=ContactConfig(damping=cfg["contact_damping"], speed=v_floor),

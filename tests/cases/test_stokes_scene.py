@@ -163,12 +163,40 @@ def test_face_floor_follows_its_orbit_and_carries_the_water():
     assert -imp / tw / weight == pytest.approx(1.0, abs=0.01)
 
 
+def test_face_floor_starts_with_the_developed_floor_velocity():
+    """floor = faces, developed start: the faces enter the coupling with the floor's orbital
+    velocity at t = 0 (up to 1.2 m/s here), not at rest; the first contact forces (damping,
+    completion) of the particles the developed start moved use it. Before the fix the faces
+    started at rest: up to 59 m/s^2 of spurious contact acceleration on the first step at dx 0.75."""
+    sc = get("stokes-73.5-developed")
+    cfg = sc.resolve({"dx": "0.75", "output_dt": "0", "floor": "faces"})
+    m = sc.build(cfg)
+    c, maker = m.c, m.maker
+    nn = c.n_if
+    X0 = np.zeros((nn, 3))
+    X0[:, 0] = -73.5 + 0.75 * np.arange(nn)
+    X0[:, 1] = -6.0
+    X, V = maker.lagrangian(X0, 0.0)
+    assert np.abs(V[:, :2]).max() > 1.0
+    assert np.abs(c.interface_positions()[:, :2] - X[:, :2]).max() < 1e-12
+    assert np.abs(c.F.vn[:, :2] - V[:, :2]).max() < 1e-12
+    # the first contact accelerations are those of the moving floor
+    P = c.fluid_solver.P
+    n = P.n_local
+    a_first = c.F.a_c[:n].copy()
+    P.a[:n] -= c.F.a_c[:n]
+    c.F.vn[:, :2] = V[:, :2]
+    c.F.hook(c.fluid_solver)
+    assert np.array_equal(c.F.a_c[:n], a_first)
+
+
 def test_face_floor_short_coarse_wave(tmp_path):
-    """The test above with the floor as structure faces (kernel completion and contact damping
-    1.0, the defaults). Measured (this code): height 8.3 %, period 0.8 %, crest 7.3 %, trough
-    1.5 %, w 10.4 % (Eulerian 8.3 %), deep pressure 29 % (the penalty contact's acoustic noise),
-    mean level 0.5 % of the depth; the particle floor gives 1.6 / 0.6 / 2.5 / 1.1 / 2.8 / 3.1 /
-    9.6 / 0.4 % (benchmarks/waves/README.md section 13). Bounds about 2.5 x these."""
+    """test_short_coarse_wave_keeps_its_height with the floor as structure faces (kernel
+    completion and contact damping 1.0, the defaults). Measured (this code): height 8.2 %,
+    period 1.0 %, crest 7.3 %, trough 2.2 %, w 10.3 % (Eulerian 9.7 %), deep pressure 31 % (the
+    penalty contact's acoustic noise), mean level 0.6 % of the depth; the particle floor gives
+    1.6 / 0.6 / 2.5 / 1.1 / 2.8 / 3.1 / 9.6 / 0.4 % (benchmarks/waves/README.md section 13).
+    Bounds about 2 to 2.5 x these."""
     T = math.sqrt(2 * math.pi * 73.5 / 9.81)
     s = run(get("stokes-73.5-developed"),
             {"dx": 0.75, "t_end": 2.0 * T, "output_dt": 0.0, "progress_s": 0.0, "floor": "faces"},
