@@ -97,7 +97,6 @@ from fluid.kernels import KERNELS
 from fluid.solver import FluidSolver
 from fluid.stokes import StokesError, StokesWave
 from fluid.wavemaker import WaveMaker, developed_start, quiet_ramp_time, twin_ramp_times
-
 from structure import BeamSection, Material, Structure, StructureMesh
 
 from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
@@ -208,7 +207,8 @@ class StokesScene(Scene):
             if drift * cfg["t_end"] > room:
                 raise ConfigError(f"parameter 't_end': value {cfg['t_end']!r} lets the floor faces "
                                   f"drift {drift * cfg['t_end']:.4g} m; allowed with floor = faces: "
-                                  f"t_end <= {room / drift:.6g} s (the chain reaches L past the box)")
+                                  f"t_end <= {room / drift:.6g} s (the face chain reaches one wave length past "
+                                  f"the periodic box)")
 
     def t_ramp(self, cfg, wave) -> float:
         return self.ramp_times(cfg, wave)[0]
