@@ -528,8 +528,7 @@ def face_floor_model(cfg, maker: WaveMaker, solver: FluidSolver) -> CoupledModel
     # the nodes' velocity at t = 0 (the developed start's orbital velocity, 0 with a ramp):
     # Coupled reads it as the faces' first velocity, which the first contact forces (damping,
     # completion) use; the structure's first step sets it from the prescription itself
-    for axis in range(2):
-        s.v[s.ndn * np.arange(nn) + axis] = v_start[:, axis]
+    s.v.reshape(-1, s.ndn)[:, :2] = v_start[:, :2]
     v_floor = maker.wave.a * maker.wave.sigma * math.exp(-maker.wave.k * d)
     coupled = Coupled(solver, s, "wet", transport=tr,
                       contact=ContactConfig(damping=cfg["contact_damping"], speed=v_floor),
