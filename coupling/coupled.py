@@ -35,6 +35,8 @@ import time
 import numpy as np
 from numba import njit
 
+from fluid.integrator import max_speed2
+
 from .contact import Contact, ContactConfig
 from .contact import StabilityError as ContactStabilityError
 from .participant import Participant
@@ -83,19 +85,6 @@ def _fluid_mass_max(m, kind, n) -> float:
     for i in range(n):
         if kind[i] == 0 and m[i] > out:
             out = m[i]
-    return out
-
-
-@njit(cache=True)
-def _max_norm2(v) -> float:
-    """max_i |v_i|^2 over the rows of v (0 if none)."""
-    out = 0.0
-    for i in range(v.shape[0]):
-        s = 0.0
-        for k in range(v.shape[1]):
-            s += v[i, k] * v[i, k]
-        if s > out:
-            out = s
     return out
 
 
@@ -282,7 +271,7 @@ class FluidSide:
         S = self.solver
         P = S.P
         m_max = _fluid_mass_max(P.m, P.kind, P.n_local)
-        v = math.sqrt(S._max_v2()) + math.sqrt(_max_norm2(self.vn))
+        v = math.sqrt(S._max_v2()) + math.sqrt(max_speed2(self.vn, self.vn.shape[0]))
         return min(S.dt, self.contact.dt_limit(m_max, v))
 
     def step(self, dt: float, xn, vn) -> None:
