@@ -189,6 +189,7 @@ class WaveMaker:
             self.wrap_lo[axis] = float(lo)
             self.wrap_len[axis] = length
         self._args = (wave.a, wave.k, wave.sigma, wave._q, wave.phase, wave.direction)
+        self._no_wrap = np.zeros(3)
 
     def ramp(self, t: float) -> tuple[float, float, float]:
         return ramp(t, self.t_ramp, self.ramp_delay)
@@ -200,15 +201,15 @@ class WaveMaker:
         lagrangian_fill(x0, self.dim, a, k, sigma, q, phase, d, float(t), r, rdot, R2,
                         self.wrap_lo, self.wrap_len, x_out, v_out)
 
-    def lagrangian(self, x0: np.ndarray, t: float, wrap: bool = False):
-        """New arrays (X, V): the ramped undisturbed motion of labels x0 (n, 3) at time t
-        (the reference a tracer is compared with)."""
+    def lagrangian(self, x0: np.ndarray, t: float, wrap: bool = False, out=None):
+        """(X, V): the ramped undisturbed motion of labels x0 (n, 3) at time t (the reference a
+        tracer is compared with), unwrapped unless ``wrap``; new arrays, or written into
+        ``out`` = (X, V) (a C-contiguous x0 and out: no allocation, for per-step callers)."""
         x0 = np.ascontiguousarray(np.atleast_2d(np.asarray(x0, dtype=float)))
-        X = np.empty_like(x0)
-        V = np.empty_like(x0)
+        X, V = (np.empty_like(x0), np.empty_like(x0)) if out is None else out
         r, rdot, R2 = ramp(t, self.t_ramp, self.ramp_delay)
         a, k, sigma, q, phase, d = self._args
-        zero = np.zeros(x0.shape[1])
+        zero = self._no_wrap[: x0.shape[1]]
         lagrangian_fill(x0, self.dim, a, k, sigma, q, phase, d, float(t), r, rdot, R2,
                         self.wrap_lo[: x0.shape[1]] if wrap else zero,
                         self.wrap_len[: x0.shape[1]] if wrap else zero, X, V)

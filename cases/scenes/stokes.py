@@ -516,11 +516,14 @@ def face_floor_model(cfg, maker: WaveMaker, solver: FluidSolver) -> CoupledModel
                                 plane_strain=True)
     s.add_beams(sec)
     s.fix("floor", "rotations")
-    memo = {}
+    # u(t) of every node, once per time (two DOFs ask), into kept buffers: no per-step arrays
+    memo = {"t": None, "X": np.empty_like(X0), "V": np.empty_like(X0), "u": np.empty_like(X0)}
 
     def u(t, axis):
-        if memo.get("t") != t:
-            memo["t"], memo["u"] = t, maker.lagrangian(X0, t)[0] - start
+        if memo["t"] != t:
+            maker.lagrangian(X0, t, out=(memo["X"], memo["V"]))
+            np.subtract(memo["X"], start, out=memo["u"])
+            memo["t"] = t
         return memo["u"][:, axis]
     s.prescribe("floor", "ux", lambda t: u(t, 0), kind="displacement")
     s.prescribe("floor", "uy", lambda t: u(t, 1), kind="displacement")

@@ -246,3 +246,16 @@ def test_twin_ramp_shape_integral_and_no_free_wave():
     assert np.max(np.abs(free)) / forced < 0.1
     with pytest.raises(ValueError, match="ramp_delay"):
         WaveMaker(w, t_ramp=2 * w.T, ramp_delay=0.2 * w.T)
+
+
+def test_lagrangian_into_given_arrays():
+    """lagrangian(..., out=(X, V)) writes the same motion as the new-array form into X, V."""
+    w = StokesWave(4.0, L=73.5, deep=True)
+    maker = WaveMaker(w, dim=2, t_ramp=2 * w.T, periodic=[(0, 0.0, 73.5)])
+    x0 = np.column_stack([np.linspace(-73.5, 147.0, 50), np.full(50, -6.0), np.zeros(50)])
+    X, V = maker.lagrangian(x0, 1.3 * w.T)
+    out = (np.empty_like(x0), np.empty_like(x0))
+    got = maker.lagrangian(x0, 1.3 * w.T, out=out)
+    assert got[0] is out[0] and got[1] is out[1]
+    assert np.array_equal(out[0], X) and np.array_equal(out[1], V)
+    assert X[:, 0].min() < 0.0  # unwrapped: the labels left of the box stay there
