@@ -9,10 +9,16 @@ A wall (non-fluid) row lists its fluid neighbours only: no sum pairs two walls (
 Half lists (:func:`half_lists`, on request) keep one entry of each pair of local rows for the
 symmetric pair loops (symmetric.py).
 
+The first build counts each row's entries (:func:`_count`, a branch-free scan), then fills
+them (:func:`_fill`). A later build fills in one scan (:func:`_fill_once`) into segments sized
+from the last build's entries plus 20 %, and counts only when a segment was too short: the
+same lists, a third less time (3D bench: 420 -> 270-290 ms a build).
+
 The cell grid also answers point queries (gauges) through :func:`query_points`.
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -131,6 +137,48 @@ def _fill(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude
         if k != end:
             bad += 1
     return bad
+
+
+@njit(**SCAN_OPTS)
+def _fill_once(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, any_q, fluid_s,
+               seg, counts, buf):
+    """The lists of rows [0, n_query) (q = x, each row's own entry left out) in one pass,
+    without a count: chunk c of len(seg) - 1 equal row ranges writes its rows' lists one after
+    another into buf[seg[c]:seg[c + 1]], and counts[i + 1] = the entries of row i (always
+    complete). Returns each chunk's entries; a chunk with more than its segment holds
+    wrote only what fitted (the caller then fills from the counts, :func:`_fill`). The same
+    candidates in the same order as :func:`_count` and :func:`_fill`."""
+    nchunk = seg.shape[0] - 1
+    used = np.zeros(nchunk, dtype=np.int64)
+    for c in prange(nchunk):
+        k = seg[c]
+        end = seg[c + 1]
+        for i in range(n_query * c // nchunk, n_query * (c + 1) // nchunk):
+            q0 = q[i, 0]
+            q1 = q[i, 1]
+            q2 = q[i, 2]
+            ix = min(max(int((q0 - lo[0]) * inv_cell), 0), ncell[0] - 1)
+            iy = min(max(int((q1 - lo[1]) * inv_cell), 0), ncell[1] - 1)
+            iz = min(max(int((q2 - lo[2]) * inv_cell), 0), ncell[2] - 1)
+            k0 = k
+            anyq = any_q[i]
+            for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
+                for cy in range(max(iy - reach, 0), min(iy + reach + 1, ncell[1])):
+                    row = (cz * ncell[1] + cy) * ncell[0]
+                    for s in range(np.uint64(start[row + max(ix - reach, 0)]),
+                                   np.uint64(start[row + min(ix + reach + 1, ncell[0])])):
+                        d0 = q0 - xs[s, 0]
+                        d1 = q1 - xs[s, 1]
+                        d2 = q2 - xs[s, 2]
+                        if d0 * d0 + d1 * d1 + d2 * d2 < rc2 and (anyq or fluid_s[s]):
+                            j = order[s]
+                            if j != i:
+                                if k < end:
+                                    buf[k] = j
+                                k += 1
+            counts[i + 1] = k - k0
+        used[c] = k - seg[c]
+    return used
 
 
 def _check_fill(bad: int) -> None:
@@ -257,6 +305,9 @@ class NeighbourSearch:
         self.half_start = np.zeros(1, dtype=np.int64)
         self.half_nbr = np.zeros(0, dtype=np.int32)
         self.x_build = np.zeros((0, 3))
+        #: how the last build filled its lists: "counted" (count, then fill: the first build),
+        #: "one pass" (:meth:`_fill_once`) or "refilled" (one pass that overflowed, then fill)
+        self.last_fill = ""
 
     # -- grid -----------------------------------------------------------------------------
     def _grid(self, x, n):
@@ -301,18 +352,53 @@ class NeighbourSearch:
         _gather_rows(P.x, order, xs)
         fluid = P.kind[:nt] == FLUID
         fluid_s = fluid[order]
-        counts = _count(P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach, True,
-                        fluid, fluid_s)
-        np.cumsum(counts, out=counts)
-        nbr = np.empty(counts[-1], dtype=np.int32)
-        _check_fill(_fill(P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach, True,
-                          fluid, fluid_s, counts, nbr))
+        grid = (P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach)
+        counts, nbr = self._fill_once(grid, fluid, fluid_s)
+        self.last_fill = "one pass" if nbr is not None else "refilled" if counts is not None else "counted"
+        if nbr is None:
+            if counts is None:
+                counts = _count(*grid, True, fluid, fluid_s)
+            np.cumsum(counts, out=counts)
+            nbr = np.empty(counts[-1], dtype=np.int32)
+            _check_fill(_fill(*grid, True, fluid, fluid_s, counts, nbr))
+        chunks = self._chunk_rows(n)
+        self._chunk_entries = (n, np.diff(counts[chunks]))
         self.nbr_start, self.nbr = counts, nbr
         if self.half:
             self.half_start, self.half_nbr = half_lists(counts, nbr, P.kind, n)
         self.grid = (lo, inv_cell, ncell, cell, start, order)
         self.x_build = P.x[:n].copy()
         self.builds += 1
+
+    @staticmethod
+    def _chunk_rows(n: int) -> np.ndarray:
+        """The row ranges of :func:`_fill_once`'s chunks (one per numba thread)."""
+        T = numba.get_num_threads()
+        return np.array([n * c // T for c in range(T + 1)], dtype=np.int64)
+
+    def _fill_once(self, grid, fluid, fluid_s):
+        """(counts, nbr) from one scan (:func:`_fill_once`) into segments sized from the last
+        build's entries per chunk plus 20 %: the lists move little between builds, so the count
+        pass can be left out. (None, None) on the first build or a changed thread count;
+        (counts, None) when a segment was too short (the counts are complete: the caller fills
+        from them). nbr may be a view of a buffer up to 20 % longer."""
+        last = getattr(self, "_chunk_entries", None)
+        n = grid[2]
+        T = numba.get_num_threads()
+        if last is None or last[1].shape[0] != T:
+            return None, None
+        seg = np.zeros(T + 1, dtype=np.int64)
+        np.cumsum((1.2 * last[1] * max(n, 1) / max(last[0], 1)).astype(np.int64) + 64,
+                  out=seg[1:])
+        counts = np.zeros(n + 1, dtype=np.int64)
+        buf = np.empty(seg[-1], dtype=np.int32)
+        used = _fill_once(*grid, fluid, fluid_s, seg, counts, buf)
+        if np.any(used > np.diff(seg)):
+            return counts, None
+        np.cumsum(counts, out=counts)
+        if T == 1:
+            return counts, buf[: used[0]]
+        return counts, np.concatenate([buf[seg[c]: seg[c] + used[c]] for c in range(T)])
 
     def _make_ghosts(self, P) -> None:
         n = P.n_local

@@ -71,6 +71,30 @@ def test_rebuild_equals_fresh_build():
     assert pairs_by_gid(P, S) == pairs_by_gid(Q, fresh)
 
 
+@pytest.mark.parametrize("dim", [2, 3])
+def test_one_pass_fill_equals_count_and_fill(dim):
+    """A rebuild fills its lists in one pass into segments sized from the last build; the
+    lists are the same arrays as counting first, also when a segment was too short."""
+    P = cloud(800 if dim == 2 else 1500, dim, 1.0, seed=5)
+    P.kind[: P.n] = np.random.default_rng(6).choice([Kind.FLUID, Kind.BOUNDARY], P.n, p=[0.7, 0.3])
+    S = NeighbourSearch(0.1, 0.02)
+    S.half = True
+    S.build(P)
+    assert S.last_fill == "counted"
+    for shrink, how in ((1.0, "one pass"), (0.5, "refilled")):
+        P.x[: P.n_local, :dim] += np.random.default_rng(7).uniform(-0.008, 0.008, (P.n_local, dim))
+        n, entries = S._chunk_entries
+        S._chunk_entries = (n, (entries * shrink).astype(np.int64))
+        S.build(P)
+        assert S.last_fill == how
+        fresh = NeighbourSearch(0.1, 0.02)
+        fresh.half = True
+        fresh.build(P, sort=False)  # P is sorted already: the same rows, counted first
+        assert fresh.last_fill == "counted"
+        for name in ("nbr_start", "nbr", "half_start", "half_nbr"):
+            assert np.array_equal(getattr(S, name), getattr(fresh, name)), name
+
+
 @pytest.mark.parametrize("axes", [(0,), (0, 1)])
 def test_periodic_images(axes):
     L = 1.0
