@@ -69,3 +69,13 @@ def dw_dq_select(q, s, cubic):
     u = u if u > 0.0 else 0.0
     tw = 1.0 - 0.5 * q
     return s * (cubic * (3.0 * u * u - 0.75 * t * t) - (1.0 - cubic) * 5.0 * q * tw * tw * tw)
+
+
+@njit(cache=True, inline="always")
+def dw_dq_cubic(q, s):
+    """:func:`dw_dq_select` of the cubic spline alone, the same bits (there the Wendland term
+    is multiplied by zero): the pair loops' form when the kernel is the cubic spline."""
+    t = 2.0 - q
+    u = 1.0 - q
+    u = u if u > 0.0 else 0.0
+    return s * (3.0 * u * u - 0.75 * t * t)

@@ -40,7 +40,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .forces import FLUID, KERNEL_OPTS, kernel_gradient, viscosity
+from .forces import FLUID, KERNEL_OPTS, kernel_gradient, kernel_gradient_cubic, viscosity
 from .kernels import CUBIC, w
 
 
@@ -69,55 +69,70 @@ def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, 
     rs2 = 4.0 * h * h
     eta2 = 0.01 * h * h
     dcoef = 2.0 * delta * h * c0
-    gh0 = rho0 * g[0] / (c0 * c0)
-    gh1 = rho0 * g[1] / (c0 * c0)
-    gh2 = rho0 * g[2] / (c0 * c0)
+    gh = (rho0 * g[0] / (c0 * c0), rho0 * g[1] / (c0 * c0), rho0 * g[2] / (c0 * c0))
     nchunk = acc.shape[0]
-    nl = np.uint64(n_local)
     for c in prange(nchunk):
-        for i in range(cut(hstart, i0, i1, c, nchunk), cut(hstart, i0, i1, c + 1, nchunk)):
-            xi0 = x[i, 0]
-            xi1 = x[i, 1]
-            xi2 = x[i, 2]
-            vi0 = v[i, 0]
-            vi1 = v[i, 1]
-            vi2 = v[i, 2]
-            rhoi = rho[i]
-            mi = m[i]
-            Vi = V[i]
-            diffuse = dcoef != 0.0 and kind[i] == FLUID
-            dr = 0.0
-            dd = 0.0
-            k0 = np.uint64(hstart[i])
-            kk = k0
-            for k in range(k0, np.uint64(hstart[i + 1])):
-                j = np.uint64(hnbr[k])
-                d0 = xi0 - x[j, 0]
-                d1 = xi1 - x[j, 1]
-                d2 = xi2 - x[j, 2]
-                r2 = d0 * d0 + d1 * d1 + d2 * d2
-                if r2 >= rs2:
-                    continue
-                F, r, D = kernel_gradient(r2, inv_h, s, cubic, eta2)
-                u0 = vi0 - v[j, 0]
-                u1 = vi1 - v[j, 1]
-                u2 = vi2 - v[j, 2]
-                vdotx = u0 * d0 + u1 * d1 + u2 * d2
-                pair_F[kk, 0] = F
-                pair_F[kk, 1] = vdotx
-                pair_j[kk] = j
-                kk += np.uint64(1)
-                vf = vdotx * F
-                dr += m[j] * vf
-                to_j = mi * vf
-                if diffuse and kind[j] == FLUID:
-                    b = ((rho[j] - rhoi) + (gh0 * d0 + gh1 * d1 + gh2 * d2)) * (-r2 * F) * r * D
-                    dd += b * V[j]
-                    to_j -= dcoef * b * Vi
-                if j < nl:
-                    acc[c, j] += to_j
-            drho[i] += dr + dcoef * dd
-            n_int[i] = np.int64(kk - k0)
+        r0 = cut(hstart, i0, i1, c, nchunk)
+        r1 = cut(hstart, i0, i1, c + 1, nchunk)
+        if kernel_id == CUBIC:  # one polynomial per compiled copy (forces.kernel_gradient_cubic)
+            _continuity_rows(kernel_gradient_cubic, x, v, rho, m, V, kind, r0, r1, c, n_local,
+                             hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho, acc,
+                             pair_F, pair_j, n_int)
+        else:
+            _continuity_rows(kernel_gradient, x, v, rho, m, V, kind, r0, r1, c, n_local,
+                             hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho, acc,
+                             pair_F, pair_j, n_int)
+
+
+@njit(cache=True, inline="always")
+def _continuity_rows(gradient, x, v, rho, m, V, kind, r0, r1, c, n_local, hstart, hnbr, inv_h,
+                     s, cubic, rs2, eta2, dcoef, gh, drho, acc, pair_F, pair_j, n_int):
+    """The rows [r0, r1) of :func:`continuity`, chunk c; ``gradient`` the kernel gradient."""
+    gh0, gh1, gh2 = gh
+    nl = np.uint64(n_local)
+    for i in range(r0, r1):
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        vi0 = v[i, 0]
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
+        rhoi = rho[i]
+        mi = m[i]
+        Vi = V[i]
+        diffuse = dcoef != 0.0 and kind[i] == FLUID
+        dr = 0.0
+        dd = 0.0
+        k0 = np.uint64(hstart[i])
+        kk = k0
+        for k in range(k0, np.uint64(hstart[i + 1])):
+            j = np.uint64(hnbr[k])
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2]
+            r2 = d0 * d0 + d1 * d1 + d2 * d2
+            if r2 >= rs2:
+                continue
+            F, r, D = gradient(r2, inv_h, s, cubic, eta2)
+            u0 = vi0 - v[j, 0]
+            u1 = vi1 - v[j, 1]
+            u2 = vi2 - v[j, 2]
+            vdotx = u0 * d0 + u1 * d1 + u2 * d2
+            pair_F[kk, 0] = F
+            pair_F[kk, 1] = vdotx
+            pair_j[kk] = j
+            kk += np.uint64(1)
+            vf = vdotx * F
+            dr += m[j] * vf
+            to_j = mi * vf
+            if diffuse and kind[j] == FLUID:
+                b = ((rho[j] - rhoi) + (gh0 * d0 + gh1 * d1 + gh2 * d2)) * (-r2 * F) * r * D
+                dd += b * V[j]
+                to_j -= dcoef * b * Vi
+            if j < nl:
+                acc[c, j] += to_j
+        drho[i] += dr + dcoef * dd
+        n_int[i] = np.int64(kk - k0)
 
 
 @njit(**KERNEL_OPTS)

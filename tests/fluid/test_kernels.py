@@ -56,3 +56,19 @@ def test_branch_free_derivative_is_the_kernels(kernel_id):
     cubic = 1.0 if kernel_id == CUBIC else 0.0
     for q in np.linspace(0.0, 1.999, 401):
         assert dw_dq_select(q, s, cubic) == pytest.approx(dw_dq(kernel_id, q, s), rel=1e-12, abs=1e-14)
+
+
+def test_cubic_only_gradient_is_the_select_bit_for_bit():
+    """The continuity loops' cubic-spline copy (kernels.dw_dq_cubic, forces.kernel_gradient_cubic)
+    gives the very bits of the select form with cubic = 1.0, so choosing it changes no result."""
+    from fluid.forces import kernel_gradient, kernel_gradient_cubic
+    from fluid.kernels import dw_dq_cubic
+
+    h = 0.013
+    s = sigma(CUBIC, 3, h)
+    eta2 = 0.01 * h * h
+    rng = np.random.default_rng(2)
+    for q in np.concatenate([np.linspace(0.0, 1.999, 401), rng.uniform(0.0, 2.0, 2000)]):
+        assert dw_dq_cubic(q, s) == dw_dq_select(q, s, 1.0)
+        r2 = (q * h) ** 2
+        assert kernel_gradient_cubic(r2, 1.0 / h, s, 1.0, eta2) == kernel_gradient(r2, 1.0 / h, s, 1.0, eta2)
