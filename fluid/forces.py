@@ -61,8 +61,8 @@ def kernel_gradient_cubic(r2, inv_h, s, cubic, eta2):
     """:func:`kernel_gradient` of the cubic spline (cubic = 1.0), the same bits without the
     Wendland polynomial. The continuity loops take the gradient as an argument and pass this
     one when the kernel is the cubic spline: two compiled copies of the loop, each with one
-    polynomial (a branch on the kernel in the loop costs more than it saves), 15-20 % less
-    time for the cubic spline's continuity loop."""
+    polynomial (a branch on the kernel in the loop costs more than it saves): the cubic
+    spline's continuity loop takes 9 % less time (3D bench: 69 -> 63 ms a step)."""
     r = math.sqrt(r2) + 1e-300
     D = 1.0 / (r * (r2 + eta2))
     F = dw_dq_cubic(r * inv_h, s) * inv_h * (r2 + eta2) * D

@@ -379,6 +379,9 @@ class ParallelSolver(FluidSolver):
     def _allreduce_min(self, value):
         return self._reduce(value, self._MPI.MIN)
 
+    def allreduce_sum(self, value):
+        return self._reduce(value, self._MPI.SUM)
+
     def _max_v2(self) -> float:
         return self._reduce(super()._max_v2(), self._MPI.MAX)
 

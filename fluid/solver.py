@@ -336,6 +336,10 @@ class FluidSolver:
         integrator.force_limits(self.P.a, self.P.kind, self.P.n_local, self._limits)
         self.dt = min(self.dt, self._next_dt())
 
+    def allreduce_sum(self, value):
+        """``value`` summed over every rank (one process: itself; fluid/parallel.py)."""
+        return value
+
     def _next_dt(self) -> float:
         n = self.P.n_local
         dt_a, dt_f = integrator.step_limit(self._limits, n, self.h, self.cfg.alpha, self.cfg.beta)

@@ -49,6 +49,15 @@ H/dx 8: height_error_rel 0.069 / 0.034, w_tracer_rms_rel 0.132 / 0.061, p_deep_e
 0.26 / 0.07; H/dx 16: 0.053 / 0.039, 0.092 / 0.056, 0.19 / 0.05 (the deep gauge carries the
 penalty contact's acoustic noise; benchmarks/waves/README.md section 13).
 
+``hold_current = true`` (default false, the paper's method alone): a uniform horizontal
+acceleration of the water relaxes its mean velocity to the theory's mean drift over T/4
+(fluid/mean_current.py), which takes out the mean current the floor feeds while it replaces
+the wave's losses (benchmarks/waves/README.md sections 1 and 7). At the paper's spacing
+(stokes-294, dx 0.5, 10 periods), ramp / developed, against the default: height_error_rel
+0.034 / 0.033 (0.040 / 0.040), height_decay_rel 0.025 / -0.004 (0.035 / -0.021),
+w_tracer_rms_rel 0.156 / 0.263 (0.250 / 0.339), drift_error_rel of the surface tracer 0.31 /
+0.43 (0.45 / 0.59), w_tracer_rms_euler_rel 0.093 / 0.075 (0.073 / 0.044); section 15.
+
 Starts: ``developed = false`` ramps the floor over ``ramp_periods`` (default 2, as the paper).
 By default (``twin_ramp = true``) the ramp is two half-amplitude half-cosine ramps
 pi/(sigma - sigma_d) = 1.55 T apart (0.45 T each), whose free waves of the layer cancel to leading
@@ -94,6 +103,7 @@ from fluid.gauges import Gauges, LevelGauge, PressureGauge
 from fluid.geometry import box_walls, lattice
 from fluid.hydrostatic import initialise
 from fluid.kernels import KERNELS
+from fluid.mean_current import MeanCurrentHold
 from fluid.solver import FluidSolver
 from fluid.stokes import StokesError, StokesWave
 from fluid.wavemaker import WaveMaker, developed_start, quiet_ramp_time, twin_ramp_times
@@ -107,6 +117,9 @@ G = 9.81
 N_GAUGES = 3
 GAUGE_BASE = -0.5  # level gauges start at y = GAUGE_BASE * depth and look up
 TRACER_DEPTHS = (0.0, 0.25, 0.5)  # label depth below SWL as a fraction of d (0: the top row)
+#: relaxation time of ``hold_current`` [wave periods]: long beside a step, short beside the
+#: growth of the floor-fed current (periods)
+HOLD_TAU = 0.25
 
 
 #: `cases report`: every spacing with the paper's ramped floor and with the developed start
@@ -155,6 +168,9 @@ class StokesScene(Scene):
             Param("contact_damping", 1.0, "floor = faces: contact damping zeta [-]", lo=0.0, hi=2.0),
             Param("completion", True, "floor = faces: fill the fluid kernel behind the floor with "
                   "virtual points (coupling/contact.py)"),
+            Param("hold_current", False, "hold the water's mean current at the theory's (a uniform "
+                  "horizontal acceleration relaxing it over T/4: takes out the current the floor "
+                  "feeds; fluid/mean_current.py)"),
             Param("t_end", round(10.0 * T, 6), "simulated end time [s] (10 wave periods)", lo=0.0),
             Param("output_dt", round(T, 6), "interval of ParaView frames [s] (one period)", lo=0.0),
             Param("sample_dt", round(T / 50.0, 6), "interval of gauge and tracer samples [s]", lo=0.0),
@@ -275,10 +291,17 @@ class StokesScene(Scene):
             tracers.append(int(np.argmin(np.sum((water[:, :2] - target) ** 2, axis=1))))
         labels = P.x0[tracers].copy()
         solver = FluidSolver(fc, P, walls=walls, gauges=gauges)
+        self.hold_current(cfg, maker, solver, 2)
         model = face_floor_model(cfg, maker, solver) if faces else StokesModel(solver)
         model.wave, model.maker, model.tracer_gids, model.tracer_labels = wave, maker, tracers, labels
         model.n_fluid, model.periods, model.p_deep_s = nf, (L,), 0.5 * L * wave.direction[0]
         return model
+
+    def hold_current(self, cfg, maker, solver, dim) -> None:
+        """With ``hold_current``: the force hook holding the mean current (fluid/mean_current.py),
+        relaxation time T/4, installed on the serial solver before a distributed one takes over."""
+        if cfg["hold_current"]:
+            solver.add_force_hook(MeanCurrentHold(maker, solver.P, dim, tau=HOLD_TAU * maker.wave.T))
 
     # -- metrics ----------------------------------------------------------------------------
     def metrics(self, model, series, cfg):

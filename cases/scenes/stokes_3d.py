@@ -163,6 +163,7 @@ class Stokes3D(StokesScene):
             tracers.append(int(np.argmin(np.sum((water - target) ** 2, axis=1))))
         labels = P.x0[tracers].copy()  # rows are gids until the solver sorts them by cell
         solver = FluidSolver(fc, P, walls=walls, gauges=gauges)
+        self.hold_current(cfg, maker, solver, 3)
         model = StokesModel(solver)
         model.up = 2
         model.wave, model.maker, model.tracer_gids, model.tracer_labels = wave, maker, tracers, labels
