@@ -12,7 +12,9 @@ horizontal acceleration of every fluid row,
 
 where <U_s> is the mass-weighted mean over the fluid labels of the Stokes drift U_s(z0)
 (the theory's momentum of the water over its mass), e_h the wave's heading and r the wave
-maker's ramp (the drift grows with r^2, as the floor's). It changes the mean flow only: the
+maker's ramp (the drift grows with r^2, as the floor's). The hook runs after the momentum
+stage of the step from t^n to t^n + dt; it reads <u> from the half-step velocities and r at
+t^n (tau = T/4 is thousands of steps, so neither shift matters). It changes the mean flow only: the
 profile of the drift with depth, the orbits and the pressure field are left to the SPH.
 
 The momentum sum is exact and independent of the row order and of the rank count: each row's

@@ -11,8 +11,9 @@ symmetric pair loops (symmetric.py).
 
 The first build counts each row's entries (:func:`_count`, a branch-free scan), then fills
 them (:func:`_fill`). A later build fills in one scan (:func:`_fill_once`) into segments sized
-from the last build's entries plus 20 %, and counts only when a segment was too short: the
-same lists, a third less time (3D bench: 420 -> 270-290 ms a build).
+from the last build's entries plus 20 %; the scan counts every row's entries as it goes, so
+when a segment was too short the lists are filled again from those counts (no count pass):
+the same lists, a third less time (3D bench: 420 -> 270-290 ms a build).
 
 The cell grid also answers point queries (gauges) through :func:`query_points`.
 """
@@ -381,7 +382,7 @@ class NeighbourSearch:
         build's entries per chunk plus 20 %: the lists move little between builds, so the count
         pass can be left out. (None, None) on the first build or a changed thread count;
         (counts, None) when a segment was too short (the counts are complete: the caller fills
-        from them). nbr may be a view of a buffer up to 20 % longer."""
+        from them). nbr may be a view of a longer buffer (20 % and 64 entries a thread more)."""
         last = getattr(self, "_chunk_entries", None)
         n = grid[2]
         T = numba.get_num_threads()

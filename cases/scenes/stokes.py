@@ -54,9 +54,9 @@ acceleration of the water relaxes its mean velocity to the theory's mean drift o
 (fluid/mean_current.py), which takes out the mean current the floor feeds while it replaces
 the wave's losses (benchmarks/waves/README.md sections 1 and 7). At the paper's spacing
 (stokes-294, dx 0.5, 10 periods), ramp / developed, against the default: height_error_rel
-0.034 / 0.033 (0.040 / 0.040), height_decay_rel 0.025 / -0.004 (0.035 / -0.021),
-w_tracer_rms_rel 0.156 / 0.263 (0.250 / 0.339), drift_error_rel of the surface tracer 0.31 /
-0.43 (0.45 / 0.59), w_tracer_rms_euler_rel 0.093 / 0.075 (0.073 / 0.044); section 15.
+0.035 / 0.031 (0.040 / 0.040), height_decay_rel 0.032 / -0.003 (0.035 / -0.021),
+w_tracer_rms_rel 0.164 / 0.266 (0.250 / 0.339), the surface tracer's drift error 0.35 / 0.46
+(0.45 / 0.59), w_tracer_rms_euler_rel 0.071 / 0.056 (0.073 / 0.044); section 15.
 
 Starts: ``developed = false`` ramps the floor over ``ramp_periods`` (default 2, as the paper).
 By default (``twin_ramp = true``) the ramp is two half-amplitude half-cosine ramps

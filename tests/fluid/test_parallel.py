@@ -230,11 +230,11 @@ def test_gauges_across_ranks_match_serial(tmp_path):
     assert np.allclose(gp, gs, rtol=1e-10, atol=1e-9)
 
 
-@pytest.mark.parametrize("ranks, hold", [(2, False), (3, True)])
+@pytest.mark.parametrize("ranks, hold", [(2, False), (3, False), (2, True)])
 def test_wave_scene_on_several_ranks_matches_serial(tmp_path, ranks, hold):
     """stokes-73.5 from the developed start: a moving floor (prescribed wall motion), a
-    periodic axis cut between ranks, level gauges at the periodic face, tracers; on 3 ranks
-    with ``hold_current`` (its momentum sum over the ranks). Symmetric sums on every side: the
+    periodic axis cut between ranks, level gauges at the periodic face, tracers; also with
+    ``hold_current`` (its momentum sum over the ranks). Symmetric sums on every side: the
     same series to round-off."""
     sets = ["--set", "dx=0.75", "--set", "t_end=3.5", "--set", "output_dt=0", "--set", "sample_dt=0.5",
             "--set", f"hold_current={str(hold).lower()}", "--quiet"]
