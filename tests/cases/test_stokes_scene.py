@@ -221,3 +221,21 @@ def test_face_floor_refusals(scene, values, words):
         get(scene).resolve(values)
     for w in words:
         assert w in str(e.value)
+
+
+def test_hold_current_restarts_bit_for_bit(tmp_path):
+    """With ``hold_current`` (a force hook reading the whole water's momentum) a run stopped
+    and continued repeats the uninterrupted one bit for bit."""
+    sc = get("stokes-73.5-developed")
+    base = {"dx": 0.75, "t_end": 2.0, "output_dt": 0.0, "sample_dt": 0.25, "hold_current": True,
+            "progress_s": 0.0}
+    full = run(sc, dict(base, restart_dt=1.2), tmp_path / "full", quiet=True)
+    st = np.load(tmp_path / "full" / "restart.npz")
+    assert 1.2 <= float(st["m_t"]) < 1.3
+    cont = run(sc, {}, tmp_path / "cont", restart=tmp_path / "full" / "restart.npz", quiet=True)
+    assert cont["steps"] == full["steps"] and cont["parameters"]["hold_current"] is True
+    for name in ("gauges.csv", "tracers.csv"):
+        a = np.loadtxt(tmp_path / "full" / name, delimiter=",", skiprows=1)
+        b = np.loadtxt(tmp_path / "cont" / name, delimiter=",", skiprows=1)
+        tail = a[a[:, 0] >= b[0, 0]]
+        assert tail.shape == b.shape and b.shape[0] >= 3 and np.array_equal(tail, b), name
