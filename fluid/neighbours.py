@@ -10,10 +10,10 @@ Half lists (:func:`half_lists`, on request) keep one entry of each pair of local
 symmetric pair loops (symmetric.py).
 
 The first build counts each row's entries (:func:`_count`, a branch-free scan), then fills
-them (:func:`_fill`). A later build fills in one scan (:func:`_fill_once`) into segments sized
-from the last build's entries plus 20 %; the scan counts every row's entries as it goes, so
-when a segment was too short the lists are filled again from those counts (no count pass):
-the same lists, a third less time (3D bench: 420 -> 270-290 ms a build).
+them (:func:`_fill_counted`). A later build fills in one scan (:func:`_fill_once`) into
+segments sized from the last build's entries plus 20 %; the scan counts every row's entries
+as it goes, so when a segment was too short the lists are filled again from those counts (no
+count pass): the same lists, a third less time (3D bench: 420 -> 270-290 ms a build).
 
 The cell grid also answers point queries (gauges) through :func:`query_points`.
 """
@@ -103,52 +103,14 @@ def _count(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclud
 
 
 @njit(**SCAN_OPTS)
-def _fill(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self,
-          any_q, fluid_s, nbr_start, nbr):
-    """The rows counted by _count, in cell order, into nbr[nbr_start[i]:nbr_start[i+1]].
-    Returns the number of rows whose candidates disagree with the count (the two loops are
-    compiled differently and could round a distance at r_c apart; nothing is written past a
-    row's segment)."""
-    bad = 0
-    for i in prange(n_query):
-        q0 = q[i, 0]
-        q1 = q[i, 1]
-        q2 = q[i, 2]
-        ix = min(max(int((q0 - lo[0]) * inv_cell), 0), ncell[0] - 1)
-        iy = min(max(int((q1 - lo[1]) * inv_cell), 0), ncell[1] - 1)
-        iz = min(max(int((q2 - lo[2]) * inv_cell), 0), ncell[2] - 1)
-        k = nbr_start[i]
-        end = nbr_start[i + 1]
-        self_j = i if exclude_self else -1
-        anyq = any_q[i]
-        for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
-            for cy in range(max(iy - reach, 0), min(iy + reach + 1, ncell[1])):
-                row = (cz * ncell[1] + cy) * ncell[0]
-                for s in range(np.uint64(start[row + max(ix - reach, 0)]),
-                               np.uint64(start[row + min(ix + reach + 1, ncell[0])])):
-                    d0 = q0 - xs[s, 0]
-                    d1 = q1 - xs[s, 1]
-                    d2 = q2 - xs[s, 2]
-                    if d0 * d0 + d1 * d1 + d2 * d2 < rc2 and (anyq or fluid_s[s]):
-                        j = order[s]
-                        if j != self_j:
-                            if k < end:
-                                nbr[k] = j
-                            k += 1
-        if k != end:
-            bad += 1
-    return bad
-
-
-@njit(**SCAN_OPTS)
-def _fill_once(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, any_q, fluid_s,
-               seg, counts, buf):
-    """The lists of rows [0, n_query) (q = x, each row's own entry left out) in one pass,
-    without a count: chunk c of len(seg) - 1 equal row ranges writes its rows' lists one after
-    another into buf[seg[c]:seg[c + 1]], and counts[i + 1] = the entries of row i (always
-    complete). Returns each chunk's entries; a chunk with more than its segment holds
-    wrote only what fitted (the caller then fills from the counts, :func:`_fill`). The same
-    candidates in the same order as :func:`_count` and :func:`_fill`."""
+def _fill_once(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, exclude_self,
+               any_q, fluid_s, seg, counts, buf):
+    """The rows within sqrt(rc2) of each of the first n_query points of q (the candidates of
+    :func:`_count`, in the same order; ``exclude_self``: q = x, each row's own entry left out),
+    in one pass: chunk c of len(seg) - 1 equal row ranges writes its points' lists one after
+    another into buf[seg[c]:seg[c + 1]], and counts[i + 1] = the entries of point i (always
+    complete). Returns each chunk's entries; a chunk with more than its segment holds wrote
+    only what fitted (nothing past its segment)."""
     nchunk = seg.shape[0] - 1
     used = np.zeros(nchunk, dtype=np.int64)
     for c in prange(nchunk):
@@ -163,6 +125,7 @@ def _fill_once(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, an
             iz = min(max(int((q2 - lo[2]) * inv_cell), 0), ncell[2] - 1)
             k0 = k
             anyq = any_q[i]
+            self_j = i if exclude_self else -1
             for cz in range(max(iz - reach, 0), min(iz + reach + 1, ncell[2])):
                 for cy in range(max(iy - reach, 0), min(iy + reach + 1, ncell[1])):
                     row = (cz * ncell[1] + cy) * ncell[0]
@@ -173,13 +136,26 @@ def _fill_once(q, xs, n_query, lo, inv_cell, ncell, start, order, rc2, reach, an
                         d2 = q2 - xs[s, 2]
                         if d0 * d0 + d1 * d1 + d2 * d2 < rc2 and (anyq or fluid_s[s]):
                             j = order[s]
-                            if j != i:
+                            if j != self_j:
                                 if k < end:
                                     buf[k] = j
                                 k += 1
             counts[i + 1] = k - k0
         used[c] = k - seg[c]
     return used
+
+
+def _fill_counted(grid, exclude_self, any_q, fluid_s, counts, out) -> None:
+    """Fill ``out`` with the lists whose offsets ``counts`` (:func:`_count`, summed up) gives:
+    :func:`_fill_once` with each thread's segment exactly its rows' entries. ``grid`` = (q, xs,
+    n_query, lo, inv_cell, ncell, start, order, rc2, reach). Stops when the fill's own counts
+    disagree with ``counts`` (the two loops are compiled differently and could round a
+    distance at the radius apart)."""
+    n = grid[2]
+    seg = counts[NeighbourSearch._chunk_rows(n)]
+    got = np.zeros(n + 1, dtype=np.int64)
+    _fill_once(*grid, exclude_self, any_q, fluid_s, seg, got, out)
+    _check_fill(int(np.count_nonzero(got[1:] != np.diff(counts))))
 
 
 def _check_fill(bad: int) -> None:
@@ -354,14 +330,14 @@ class NeighbourSearch:
         fluid = P.kind[:nt] == FLUID
         fluid_s = fluid[order]
         grid = (P.x, xs, n, lo, inv_cell, ncell, start, order, rc2, reach)
-        counts, nbr = self._fill_once(grid, fluid, fluid_s)
+        counts, nbr = self._fill_from_last(grid, fluid, fluid_s)
         self.last_fill = "one pass" if nbr is not None else "refilled" if counts is not None else "counted"
         if nbr is None:
             if counts is None:
                 counts = _count(*grid, True, fluid, fluid_s)
             np.cumsum(counts, out=counts)
             nbr = np.empty(counts[-1], dtype=np.int32)
-            _check_fill(_fill(*grid, True, fluid, fluid_s, counts, nbr))
+            _fill_counted(grid, True, fluid, fluid_s, counts, nbr)
         chunks = self._chunk_rows(n)
         self._chunk_entries = (n, np.diff(counts[chunks]))
         self.nbr_start, self.nbr = counts, nbr
@@ -377,7 +353,7 @@ class NeighbourSearch:
         T = numba.get_num_threads()
         return np.array([n * c // T for c in range(T + 1)], dtype=np.int64)
 
-    def _fill_once(self, grid, fluid, fluid_s):
+    def _fill_from_last(self, grid, fluid, fluid_s):
         """(counts, nbr) from one scan (:func:`_fill_once`) into segments sized from the last
         build's entries per chunk plus 20 %: the lists move little between builds, so the count
         pass can be left out. (None, None) on the first build or a changed thread count;
@@ -393,7 +369,7 @@ class NeighbourSearch:
                   out=seg[1:])
         counts = np.zeros(n + 1, dtype=np.int64)
         buf = np.empty(seg[-1], dtype=np.int32)
-        used = _fill_once(*grid, fluid, fluid_s, seg, counts, buf)
+        used = _fill_once(*grid, True, fluid, fluid_s, seg, counts, buf)
         if np.any(used > np.diff(seg)):
             return counts, None
         np.cumsum(counts, out=counts)
@@ -473,8 +449,8 @@ class NeighbourSearch:
                         every, every)
         np.cumsum(counts, out=counts)
         rows = np.empty(counts[-1], dtype=np.int64)
-        _check_fill(_fill(q, xs, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach,
-                          False, every, every, counts, rows))
+        _fill_counted((q, xs, q.shape[0], lo, inv_cell, ncell, start, order, r2, reach), False,
+                      every, every, counts, rows)
         return counts, rows
 
 
