@@ -283,7 +283,7 @@ class NeighbourSearch:
         self.half_nbr = np.zeros(0, dtype=np.int32)
         self.x_build = np.zeros((0, 3))
         #: how the last build filled its lists: "counted" (count, then fill: the first build),
-        #: "one pass" (:meth:`_fill_once`) or "refilled" (one pass that overflowed, then fill)
+        #: "one pass" (:meth:`_fill_from_last`) or "refilled" (one pass that overflowed, then fill)
         self.last_fill = ""
 
     # -- grid -----------------------------------------------------------------------------
