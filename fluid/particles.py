@@ -4,7 +4,8 @@ Every per-particle array lives in :class:`Particles`. Rows ``[0, n_local)`` are 
 this process owns; rows ``[n_local, n_local + n_ghost)`` are ghost copies (periodic images now,
 MPI halo copies later) whose source row and position shift are in ``ghost_src``/``ghost_shift``.
 Positions and velocities always have three components; a 2D scene keeps z = 0 (its vertical
-axis is y) so that one set of kernels serves both.
+axis is y) so that one set of arrays serves both (the solver refuses a 2D state with z != 0:
+the 2D copies of the pair loops leave the third component out, fluid/symmetric.py).
 """
 from __future__ import annotations
 

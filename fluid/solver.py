@@ -161,6 +161,14 @@ class FluidSolver:
                  gauges=None, allreduce_min=None):
         cfg.check()
         check_memory(cfg, P.n_local)
+        if cfg.dim == 2:  # the 2D pair loops leave the third component out (symmetric.py)
+            for name in ("x", "v"):
+                z = getattr(P, name)[: P.n_local, 2]
+                if np.any(z != 0.0):
+                    i = int(np.flatnonzero(z != 0.0)[0])
+                    raise ValueError(f"a 2D scene keeps z = 0: particle gid {int(P.gid[i])} has "
+                                     f"{name}[2] = {float(z[i])!r}; allowed: 0 (the plane is x-y, "
+                                     "y up)")
         self.cfg, self.P = cfg, P
         self.walls = walls or Walls()
         self.walls.periodic = tuple(cfg.periodic)
@@ -290,7 +298,8 @@ class FluidSolver:
             symmetric.continuity(P.x, P.v, P.rho, P.m, self._tmp, P.kind, i0, i1, P.n_local,
                                  S.half_start, S.half_nbr, self.kernel_id, self.h, self.s,
                                  cfg.delta, cfg.c0, cfg.rho0, self.g, P.drho,
-                                 self._chunks(P.drho), self._pair_F, self._pair_j, self._n_int)
+                                 self._chunks(P.drho), self._pair_F, self._pair_j, self._n_int,
+                                 cfg.dim)
             return
         forces.continuity(P.x, P.v, P.rho, P.m, self._tmp, P.kind, i0, i1, S.nbr_start,
                           S.nbr, self.kernel_id, self.h, self.s, cfg.delta, cfg.c0,
@@ -322,7 +331,8 @@ class FluidSolver:
             symmetric.momentum(P.x, P.v, P.rho, self._tmp, P.c, P.m, P.kind, i0, i1, P.n_local,
                                S.half_start, self._pair_j, self._n_int, self._pair_F, self.h,
                                cfg.alpha, cfg.beta, (cfg.varphi * self.h) ** 2, P.a,
-                               self._phimax, self._chunks(P.a), self._chunks(self._phimax))
+                               self._phimax, self._chunks(P.a), self._chunks(self._phimax),
+                               cfg.dim)
             return
         forces.momentum(P.x, P.v, P.rho, self._tmp, P.c, P.m, P.kind, i0, i1, S.nbr_start,
                         self._pair_j, self._n_int, self._pair_F, self.h, cfg.alpha, cfg.beta,

@@ -27,6 +27,12 @@ the wrap-around test of negative indices on every gathered array, a quarter of t
 continuity loop's time (the results are the same bits). Mixed signed/unsigned integer
 arithmetic gives a float in numba, so both sides of a comparison are unsigned.
 
+Dimension: the continuity and momentum loops are compiled once for 2D and once for 3D (the
+argument ``dim``, passed on as a function :func:`planar` or :func:`spatial` that returns a
+constant, like the kernel gradient): in 2D every third component is zero, and the 2D copy
+neither gathers nor computes nor scatters it (2D bench: the continuity loop 12.7 -> 11.1 ms a
+step, the same bits).
+
 Threads: the rows [i0, i1) are cut into ``acc.shape[0]`` contiguous chunks of about equal
 list entries (:func:`cut`), one per thread;
 a chunk adds its own rows' sums to the output and scatters into its own buffer ``acc[c]``,
@@ -45,6 +51,18 @@ from .kernels import CUBIC, w
 
 
 @njit(cache=True, inline="always")
+def planar():
+    """2D: the loops leave out every third component (module docstring)."""
+    return False
+
+
+@njit(cache=True, inline="always")
+def spatial():
+    """3D: every component."""
+    return True
+
+
+@njit(cache=True, inline="always")
 def cut(start, i0, i1, c, nchunk):
     """First row of chunk c of the rows [i0, i1) cut into nchunk chunks of about equal list
     entries (start: the lists' row offsets). Equal row counts would not do: wall rows own few
@@ -59,11 +77,11 @@ def cut(start, i0, i1, c, nchunk):
 
 @njit(**KERNEL_OPTS)
 def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, h, s,
-               delta, c0, rho0, g, drho, acc, pair_F, pair_j, n_int):
+               delta, c0, rho0, g, drho, acc, pair_F, pair_j, n_int, dim):
     """Adds D rho/Dt (eq. 1, plus delta-SPH) of the pairs in the half lists of rows [i0, i1)
     to ``drho`` (own rows) and ``acc`` (the other row of each pair). As forces.continuity,
     compacts the pairs within the support into pair_j/pair_F at the positions of the half
-    lists for the momentum stage."""
+    lists for the momentum stage. dim: 2 or 3 (2: x, v and g have zero third components)."""
     inv_h = 1.0 / h
     cubic = 1.0 if kernel_id == CUBIC else 0.0
     rs2 = 4.0 * h * h
@@ -74,29 +92,39 @@ def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, 
     for c in prange(nchunk):
         r0 = cut(hstart, i0, i1, c, nchunk)
         r1 = cut(hstart, i0, i1, c + 1, nchunk)
-        if kernel_id == CUBIC:  # one polynomial per compiled copy (forces.kernel_gradient_cubic)
-            _continuity_rows(kernel_gradient_cubic, x, v, rho, m, V, kind, r0, r1, c, n_local,
-                             hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho, acc,
-                             pair_F, pair_j, n_int)
+        # one polynomial and one dimension per compiled copy (forces.kernel_gradient_cubic)
+        if kernel_id == CUBIC and dim == 2:
+            _continuity_rows(kernel_gradient_cubic, planar, x, v, rho, m, V, kind, r0, r1, c,
+                             n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
+                             acc, pair_F, pair_j, n_int)
+        elif kernel_id == CUBIC:
+            _continuity_rows(kernel_gradient_cubic, spatial, x, v, rho, m, V, kind, r0, r1, c,
+                             n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
+                             acc, pair_F, pair_j, n_int)
+        elif dim == 2:
+            _continuity_rows(kernel_gradient, planar, x, v, rho, m, V, kind, r0, r1, c,
+                             n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
+                             acc, pair_F, pair_j, n_int)
         else:
-            _continuity_rows(kernel_gradient, x, v, rho, m, V, kind, r0, r1, c, n_local,
-                             hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho, acc,
-                             pair_F, pair_j, n_int)
+            _continuity_rows(kernel_gradient, spatial, x, v, rho, m, V, kind, r0, r1, c,
+                             n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
+                             acc, pair_F, pair_j, n_int)
 
 
 @njit(cache=True, inline="always")
-def _continuity_rows(gradient, x, v, rho, m, V, kind, r0, r1, c, n_local, hstart, hnbr, inv_h,
-                     s, cubic, rs2, eta2, dcoef, gh, drho, acc, pair_F, pair_j, n_int):
-    """The rows [r0, r1) of :func:`continuity`, chunk c; ``gradient`` the kernel gradient."""
+def _continuity_rows(gradient, three_d, x, v, rho, m, V, kind, r0, r1, c, n_local, hstart, hnbr,
+                     inv_h, s, cubic, rs2, eta2, dcoef, gh, drho, acc, pair_F, pair_j, n_int):
+    """The rows [r0, r1) of :func:`continuity`, chunk c; ``gradient`` the kernel gradient,
+    ``three_d`` :func:`planar` or :func:`spatial`."""
     gh0, gh1, gh2 = gh
     nl = np.uint64(n_local)
     for i in range(r0, r1):
         xi0 = x[i, 0]
         xi1 = x[i, 1]
-        xi2 = x[i, 2]
+        xi2 = x[i, 2] if three_d() else 0.0
         vi0 = v[i, 0]
         vi1 = v[i, 1]
-        vi2 = v[i, 2]
+        vi2 = v[i, 2] if three_d() else 0.0
         rhoi = rho[i]
         mi = m[i]
         Vi = V[i]
@@ -109,14 +137,14 @@ def _continuity_rows(gradient, x, v, rho, m, V, kind, r0, r1, c, n_local, hstart
             j = np.uint64(hnbr[k])
             d0 = xi0 - x[j, 0]
             d1 = xi1 - x[j, 1]
-            d2 = xi2 - x[j, 2]
+            d2 = xi2 - x[j, 2] if three_d() else 0.0
             r2 = d0 * d0 + d1 * d1 + d2 * d2
             if r2 >= rs2:
                 continue
             F, r, D = gradient(r2, inv_h, s, cubic, eta2)
             u0 = vi0 - v[j, 0]
             u1 = vi1 - v[j, 1]
-            u2 = vi2 - v[j, 2]
+            u2 = vi2 - v[j, 2] if three_d() else 0.0
             vdotx = u0 * d0 + u1 * d1 + u2 * d2
             pair_F[kk, 0] = F
             pair_F[kk, 1] = vdotx
@@ -126,7 +154,8 @@ def _continuity_rows(gradient, x, v, rho, m, V, kind, r0, r1, c, n_local, hstart
             dr += m[j] * vf
             to_j = mi * vf
             if diffuse and kind[j] == FLUID:
-                b = ((rho[j] - rhoi) + (gh0 * d0 + gh1 * d1 + gh2 * d2)) * (-r2 * F) * r * D
+                gd = gh0 * d0 + gh1 * d1 + (gh2 * d2 if three_d() else 0.0)
+                b = ((rho[j] - rhoi) + gd) * (-r2 * F) * r * D
                 dd += b * V[j]
                 to_j -= dcoef * b * Vi
             if j < nl:
@@ -137,68 +166,88 @@ def _continuity_rows(gradient, x, v, rho, m, V, kind, r0, r1, c, n_local, hstart
 
 @njit(**KERNEL_OPTS)
 def momentum(x, v, rho, pr, c, m, kind, i0, i1, n_local, hstart, pair_j, n_int, pair_F, h,
-             alpha, beta, varphi2, a, phimax, acc, acc_phi):
+             alpha, beta, varphi2, a, phimax, acc, acc_phi, dim):
     """Adds the pair part of Dv/Dt (eq. 2 with eq. 3) of the compacted half-list pairs of the
     fluid rows in [i0, i1) to ``a`` (own rows) and ``acc`` (fluid partners), and, when
     beta > 0 (only then does it enter the time step), the largest |phi_ij| of each row to
     ``phimax``/``acc_phi``. Gravity and the time-step quantities are
     added by :func:`finish_momentum`. A wall row owns pairs with ghost rows only: it gets no
-    acceleration, so it is skipped."""
+    acceleration, so it is skipped. dim: 2 or 3 (one compiled copy each, as :func:`continuity`)."""
     use_av = alpha > 0.0 or beta > 0.0
     # max |phi| enters the time step through beta only (integrator.step_limit)
     track_phi = beta > 0.0
     nchunk = acc.shape[0]
-    nl = np.uint64(n_local)
     for ch in prange(nchunk):
-        for i in range(cut(hstart, i0, i1, ch, nchunk), cut(hstart, i0, i1, ch + 1, nchunk)):
-            if kind[i] != FLUID:
-                continue
-            xi0 = x[i, 0]
-            xi1 = x[i, 1]
-            xi2 = x[i, 2]
-            rhoi = rho[i]
-            pri = pr[i]
-            ci = c[i]
-            mi = m[i]
-            ax = 0.0
-            ay = 0.0
-            az = 0.0
-            phi_i = 0.0
-            k0 = np.uint64(hstart[i])
-            for k in range(k0, k0 + np.uint64(n_int[i])):
-                F = pair_F[k, 0]
-                j = np.uint64(pair_j[k])
-                d0 = xi0 - x[j, 0]
-                d1 = xi1 - x[j, 1]
-                d2 = xi2 - x[j, 2]
-                coef = pri + pr[j]
-                if use_av:
-                    vdotx = pair_F[k, 1]
-                    if vdotx < 0.0:
-                        pi_ij, phi = viscosity(vdotx, d0 * d0 + d1 * d1 + d2 * d2 + varphi2,
-                                               rhoi + rho[j], ci + c[j], h, alpha, beta)
-                        coef += pi_ij
-                        if track_phi:
-                            phi_i = phi_i if phi_i > phi else phi
-                            if j < nl and phi > acc_phi[ch, j]:
-                                acc_phi[ch, j] = phi
-                coef *= F
-                f0 = coef * d0
-                f1 = coef * d1
-                f2 = coef * d2
-                mj = m[j]
-                ax -= mj * f0
-                ay -= mj * f1
+        r0 = cut(hstart, i0, i1, ch, nchunk)
+        r1 = cut(hstart, i0, i1, ch + 1, nchunk)
+        if dim == 2:
+            _momentum_rows(planar, x, v, rho, pr, c, m, kind, r0, r1, ch, n_local, hstart,
+                           pair_j, n_int, pair_F, h, alpha, beta, varphi2, use_av, track_phi,
+                           a, phimax, acc, acc_phi)
+        else:
+            _momentum_rows(spatial, x, v, rho, pr, c, m, kind, r0, r1, ch, n_local, hstart,
+                           pair_j, n_int, pair_F, h, alpha, beta, varphi2, use_av, track_phi,
+                           a, phimax, acc, acc_phi)
+
+
+@njit(cache=True, inline="always")
+def _momentum_rows(three_d, x, v, rho, pr, c, m, kind, r0, r1, ch, n_local, hstart, pair_j, n_int,
+                   pair_F, h, alpha, beta, varphi2, use_av, track_phi, a, phimax, acc, acc_phi):
+    """The rows [r0, r1) of :func:`momentum`, chunk ch; ``three_d`` :func:`planar` or
+    :func:`spatial`."""
+    nl = np.uint64(n_local)
+    for i in range(r0, r1):
+        if kind[i] != FLUID:
+            continue
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2] if three_d() else 0.0
+        rhoi = rho[i]
+        pri = pr[i]
+        ci = c[i]
+        mi = m[i]
+        ax = 0.0
+        ay = 0.0
+        az = 0.0
+        phi_i = 0.0
+        k0 = np.uint64(hstart[i])
+        for k in range(k0, k0 + np.uint64(n_int[i])):
+            F = pair_F[k, 0]
+            j = np.uint64(pair_j[k])
+            d0 = xi0 - x[j, 0]
+            d1 = xi1 - x[j, 1]
+            d2 = xi2 - x[j, 2] if three_d() else 0.0
+            coef = pri + pr[j]
+            if use_av:
+                vdotx = pair_F[k, 1]
+                if vdotx < 0.0:
+                    pi_ij, phi = viscosity(vdotx, d0 * d0 + d1 * d1 + d2 * d2 + varphi2,
+                                           rhoi + rho[j], ci + c[j], h, alpha, beta)
+                    coef += pi_ij
+                    if track_phi:
+                        phi_i = phi_i if phi_i > phi else phi
+                        if j < nl and phi > acc_phi[ch, j]:
+                            acc_phi[ch, j] = phi
+            coef *= F
+            f0 = coef * d0
+            f1 = coef * d1
+            f2 = coef * d2 if three_d() else 0.0
+            mj = m[j]
+            ax -= mj * f0
+            ay -= mj * f1
+            if three_d():
                 az -= mj * f2
-                if j < nl:  # a wall partner's sum is dropped by finish_momentum
-                    acc[ch, j, 0] += mi * f0
-                    acc[ch, j, 1] += mi * f1
+            if j < nl:  # a wall partner's sum is dropped by finish_momentum
+                acc[ch, j, 0] += mi * f0
+                acc[ch, j, 1] += mi * f1
+                if three_d():
                     acc[ch, j, 2] += mi * f2
-            a[i, 0] += ax
-            a[i, 1] += ay
+        a[i, 0] += ax
+        a[i, 1] += ay
+        if three_d():
             a[i, 2] += az
-            if phi_i > phimax[i]:
-                phimax[i] = phi_i
+        if phi_i > phimax[i]:
+            phimax[i] = phi_i
 
 
 @njit(**KERNEL_OPTS)

@@ -116,3 +116,39 @@ def test_thread_chunks_cover_the_rows_in_order_with_equal_list_shares():
                 assert np.all(np.abs(share - 1 / nchunk) <= 80 / (start[i1] - start[i0]))
     # equal row counts would split this about 29 / 71 (the empty rows are in the first half)
     assert cut(start, 0, 1000, 1, 2) > 500
+
+
+def test_the_2d_copy_of_the_pair_loops_gives_the_3d_copy_rates_on_a_2d_state():
+    """The 2D copies leave out the third components, which are zero in a 2D scene."""
+    from fluid import symmetric
+    cfg, P = periodic_box_with_floor(2)
+    S = FluidSolver(cfg, P)
+    for _ in range(3):
+        S.step()
+    n, Sr = P.n_local, S.search
+    S._volumes(0, P.n)
+    S._pressures(0, P.n)
+    out = {}
+    for dim in (2, 3):
+        P.drho[:n] = 0.0
+        symmetric.continuity(P.x, P.v, P.rho, P.m, S._tmp, P.kind, 0, n, n, Sr.half_start,
+                             Sr.half_nbr, S.kernel_id, S.h, S.s, cfg.delta, cfg.c0, cfg.rho0,
+                             S.g, P.drho, S._chunks(P.drho), S._pair_F, S._pair_j, S._n_int, dim)
+        P.a[:n] = 1.0  # the 2D copy must leave a[:, 2] as it was, the 3D copy adds zeros
+        S._phimax[:n] = 0.0
+        symmetric.momentum(P.x, P.v, P.rho, S._tmp, P.c, P.m, P.kind, 0, n, n, Sr.half_start,
+                           S._pair_j, S._n_int, S._pair_F, S.h, cfg.alpha, cfg.beta,
+                           (cfg.varphi * S.h) ** 2, P.a, S._phimax, S._chunks(P.a),
+                           S._chunks(S._phimax), dim)
+        out[dim] = (P.drho[:n].copy(), P.a[:n].copy(), S._phimax[:n].copy())
+    for k, name in enumerate(("drho", "a", "phimax")):
+        scale = np.abs(out[3][k]).max()
+        assert scale > 0 and np.abs(out[2][k] - out[3][k]).max() <= 1e-13 * scale, name
+    assert np.all(out[2][1][:, 2] == 1.0) and np.all(out[3][1][:, 2] == 1.0)
+
+
+def test_a_2d_state_off_the_plane_is_refused():
+    cfg, P = periodic_box_with_floor(2)
+    P.v[5, 2] = 1e-3
+    with pytest.raises(ValueError, match=rf"particle gid {P.gid[5]} has v\[2\] = 0.001; allowed: 0"):
+        FluidSolver(cfg, P)
