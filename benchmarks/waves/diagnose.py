@@ -8,6 +8,7 @@
     python benchmarks/waves/diagnose.py beat RUN_DIR   # height trend with the free-wave beat removed
     ... profile dx=0.5 developed=true periods=4 [alpha=...]   # the drift of every label row
     ... profile ... hold=1         # the water's mean u held at the theory's (no floor-fed current)
+    ... orbit dx=0.5 developed=true periods=5 [from=1]   # first-harmonic orbit of every label row
 
 ``profile`` follows every water particle and prints, per label depth, the mean drift over
 windows of two periods (mean x over the window's first and last period) against the Stokes
@@ -170,7 +171,10 @@ def free(periods=3.0, **vals):
     return rec
 
 
-def profile(periods=4.0, hold=False, euler_start=False, **vals):
+def track(periods=4.0, hold=False, euler_start=False, **vals):
+    """Run stokes-73.5 (settings ``vals``) for ``periods`` and sample every water particle 50
+    times a period: (t, X, Y, rows, z0, lab, model, cfg), X unwrapped across the periodic box,
+    columns in the order of ``lab`` (labels) and ``rows`` (label row, 0 at the floor)."""
     sc = get("stokes-73.5")
     vals.setdefault("output_dt", "0")
     cfg = sc.resolve({k: str(v) for k, v in vals.items()})
@@ -181,7 +185,7 @@ def profile(periods=4.0, hold=False, euler_start=False, **vals):
     if euler_start:  # the fluid's start velocities from the Eulerian field at its positions
         f = np.nonzero(P.kind[: P.n_local] == Kind.FLUID)[0]
         P.v[f, 0], P.v[f, 1] = w.velocity(P.x[f, 0], P.x[f, 1], 0.0)
-    L, dx, d, T, k = cfg["L"], cfg["dx"], cfg["depth"], m.wave.T, m.wave.k
+    L, dx, d, T = cfg["L"], cfg["dx"], cfg["depth"], m.wave.T
     n = P.n_local
     fl = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
     gids, lab = P.gid[fl].copy(), P.x0[fl].copy()
@@ -202,10 +206,19 @@ def profile(periods=4.0, hold=False, euler_start=False, **vals):
         S.step()
     t, X, Y = np.array(ts), np.array(xs), np.array(ys)
     X = np.apply_along_axis(unwrap_periodic, 0, X, L)
+    print(f"wall {time.time() - t0:.0f} s, {P.n_local} particles, T = {T:.4f} s")
+    return t, X, Y, rows, z0, lab, m, cfg
+
+
+def profile(periods=4.0, hold=False, euler_start=False, **vals):
+    t, X, Y, rows, z0, lab, m, cfg = track(periods, hold, euler_start, **vals)
+    S, w = m.solver, m.wave
+    dx, T, k = cfg["dx"], w.T, w.k
+    nr = rows.max() + 1
     Us = w.stokes_drift(z0)
     fc = S.cfg
     nu = fc.alpha * fc.h * fc.c0 / 8.0
-    print(f"wall {time.time() - t0:.0f} s, {P.n_local} particles, T = {T:.4f} s, nu = alpha h c0/8 = {nu:.3g} m^2/s")
+    print(f"nu = alpha h c0/8 = {nu:.3g} m^2/s")
     depths = [q * dx for q in range(0, 4)] + [1.0, 2.0, 4.0]
     picks = sorted({min(nr - 1, max(0, nr - 1 - int(round(z / dx)))) for z in depths}, reverse=True)
     for p0 in range(0, int(periods) - 2):
@@ -231,6 +244,37 @@ def profile(periods=4.0, hold=False, euler_start=False, **vals):
               + f" || top row: x0-harmonic {np.hypot(c[1], c[2]):.2f}; streaming excess {lh:.2f}"
               + f" || all water {allw:.3f} m/s, theory {Us.mean():.3f}")
     return t, X, Y
+
+
+def orbit(periods=4.0, hold=False, t_from=1.0, **vals):
+    """Per label row, over periods [t_from, periods]: the first harmonic of each particle's
+    vertical and horizontal motion (a least-squares fit of a line plus the first and second
+    harmonics at the wave frequency, so the drift, the second harmonic and a slow trend do not
+    count), its amplitude against the theory's a e^{k z0}; the drift (the fitted line's slope)
+    against U_s(z0); and the row's mean height above its label against the theory's
+    k a^2 e^{2 k z0} / 2. Unlike profile's peak-to-peak height, particle noise and the free
+    wave's beat do not enter the amplitude."""
+    t, X, Y, rows, z0, lab, m, cfg = track(periods, hold, **vals)
+    w, dx, k = m.wave, cfg["dx"], m.wave.k
+    sig = 2 * math.pi / w.T
+    sel = (t >= t_from * w.T - 1e-9) & (t <= periods * w.T + 1e-9)
+    tt = t[sel]
+    A = np.column_stack([np.ones_like(tt), tt - tt.mean(), np.cos(sig * tt), np.sin(sig * tt),
+                         np.cos(2 * sig * tt), np.sin(2 * sig * tt)])
+    cy = np.linalg.lstsq(A, Y[sel], rcond=None)[0]
+    cx = np.linalg.lstsq(A, X[sel], rcond=None)[0]
+    ay, ax = np.hypot(cy[2], cy[3]), np.hypot(cx[2], cx[3])
+    Us = w.stokes_drift(z0)
+    print(f"periods {t_from:g}-{periods:g}: per label row, first-harmonic amplitude / (a e^(k z0)),"
+          " drift / U_s(z0), mean height above the label [dx] (theory)")
+    print("    z0   vertical  horizontal  product   drift   mean rise")
+    for r in range(rows.max(), -1, -1):
+        s_ = rows == r
+        th = w.a * math.exp(k * z0[r])
+        rise = 0.5 * k * w.a ** 2 * math.exp(2 * k * z0[r]) / dx
+        print(f"{z0[r]:6.2f}   {ay[s_].mean() / th:.4f}    {ax[s_].mean() / th:.4f}    "
+              f"{ay[s_].mean() * ax[s_].mean() / th ** 2:.3f}    {cx[1][s_].mean() / Us[r]:.3f}   "
+              f"{(cy[0][s_] - z0[r]).mean() / dx:+.3f} ({rise:+.3f})")
 
 
 def layer():
@@ -305,6 +349,8 @@ if __name__ == "__main__":
         if cmd == "profile":
             profile(per, hold=args.pop("hold", "0") == "1",
                     euler_start=args.pop("euler_start", "0") == "1", **args)
+        elif cmd == "orbit":
+            orbit(per, hold=args.pop("hold", "0") == "1", t_from=float(args.pop("from", 1)), **args)
         elif cmd == "surface":
             surface(per, relax=args.pop("relax", "0") == "1", linear=args.pop("linear", "0") == "1", **args)
         else:
