@@ -71,7 +71,10 @@ order. ``twin_ramp = false`` is one half-cosine over ramp_periods: at k d = 0.51
 free wave of the layer (0.68 of the forced one) that beats against the forced one (period
 2 pi/(sigma - sigma_d), 3.2 T; fluid/wavemaker.py): crests up to 4.7 m instead of 2.2 m,
 height_error_rel 0.33 at dx 0.5 (benchmarks/waves/README.md). ``quiet_ramp = true`` ramps over
-3 pi/(sigma - sigma_d) = 4.8 T instead, which also leaves none. ``developed = true`` starts
+3 pi/(sigma - sigma_d) = 4.8 T instead, which leaves none in the oscillator model (measured at
+the paper's spacing, ``t_end`` 15.8 T for a 10-period window: a beat of 0.02-0.03 H against the
+twin ramp's 0.055-0.065 H, height_decay_rel -0.022, but w_tracer_rms_rel 0.36;
+benchmarks/waves/README.md section 17). ``developed = true`` starts
 every particle on the wave (scene stokes-73.5-developed, for the report).
 
 Metrics (summary.json), over t in [T_ramp + T, t_end] (periods 3 to 10 by default), or
