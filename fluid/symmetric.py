@@ -30,8 +30,9 @@ arithmetic gives a float in numba, so both sides of a comparison are unsigned.
 Dimension: the continuity and momentum loops are compiled once for 2D and once for 3D (the
 argument ``dim``, passed on as a function :func:`planar` or :func:`spatial` that returns a
 constant, like the kernel gradient): in 2D every third component is zero, and the 2D copy
-neither gathers nor computes nor scatters it (2D bench: the continuity loop 12.7 -> 11.1 ms a
-step, the same bits).
+neither gathers nor computes nor scatters it (2D bench state, one process: continuity 12.4 ->
+10.8 ms, momentum 7.4 -> 6.5 ms; the sums are contracted and reassociated otherwise, so the
+results agree with the 3D copy to round-off, not bit for bit).
 
 Threads: the rows [i0, i1) are cut into ``acc.shape[0]`` contiguous chunks of about equal
 list entries (:func:`cut`), one per thread;
