@@ -56,25 +56,10 @@ def dw_dq(kernel_id, q, s):
     return -5.0 * s * q * t * t * t
 
 
-
-@njit(cache=True, inline="always")
-def dw_dq_select(q, s, cubic):
-    """dW/dq for q < 2 of the cubic spline (cubic = 1.0) or Wendland C2 (cubic = 0.0).
-
-    Both polynomials are evaluated and weighted, without a branch: a per-pair branch on the
-    kernel (or on q < 1) in the pair loops costs more than the few extra flops. The cubic
-    form s (3 (1 - q)_+^2 - 0.75 (2 - q)^2) is the same polynomial as :func:`dw_dq`."""
-    t = 2.0 - q
-    u = 1.0 - q
-    u = u if u > 0.0 else 0.0
-    tw = 1.0 - 0.5 * q
-    return s * (cubic * (3.0 * u * u - 0.75 * t * t) - (1.0 - cubic) * 5.0 * q * tw * tw * tw)
-
-
 @njit(cache=True, inline="always")
 def dw_dq_cubic(q, s):
-    """:func:`dw_dq_select` of the cubic spline alone, the same bits (there the Wendland term
-    is multiplied by zero): the pair loops' form when the kernel is the cubic spline."""
+    """:func:`dw_dq` of the cubic spline on q < 2 without a branch on q < 1 (the pair loops'
+    form: a branch there costs more than the few flops it spares)."""
     t = 2.0 - q
     u = 1.0 - q
     u = u if u > 0.0 else 0.0

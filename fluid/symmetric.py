@@ -47,7 +47,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .forces import FLUID, KERNEL_OPTS, kernel_gradient, kernel_gradient_cubic, viscosity
+from .forces import (FLUID, KERNEL_OPTS, kernel_gradient_cubic, kernel_gradient_wendland,
+                     viscosity)
 from .kernels import CUBIC, w
 
 
@@ -93,7 +94,7 @@ def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, 
     for c in prange(nchunk):
         r0 = cut(hstart, i0, i1, c, nchunk)
         r1 = cut(hstart, i0, i1, c + 1, nchunk)
-        # one polynomial and one dimension per compiled copy (forces.kernel_gradient_cubic)
+        # one kernel and one dimension per compiled copy (forces.kernel_gradient_cubic)
         if kernel_id == CUBIC and dim == 2:
             _continuity_rows(kernel_gradient_cubic, planar, x, v, rho, m, V, kind, r0, r1, c,
                              n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
@@ -103,11 +104,11 @@ def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, 
                              n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
                              acc, pair_F, pair_j, n_int)
         elif dim == 2:
-            _continuity_rows(kernel_gradient, planar, x, v, rho, m, V, kind, r0, r1, c,
+            _continuity_rows(kernel_gradient_wendland, planar, x, v, rho, m, V, kind, r0, r1, c,
                              n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
                              acc, pair_F, pair_j, n_int)
         else:
-            _continuity_rows(kernel_gradient, spatial, x, v, rho, m, V, kind, r0, r1, c,
+            _continuity_rows(kernel_gradient_wendland, spatial, x, v, rho, m, V, kind, r0, r1, c,
                              n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
                              acc, pair_F, pair_j, n_int)
 

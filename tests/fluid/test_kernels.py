@@ -1,9 +1,11 @@
 """Kernel moments on a lattice: zeroth = 1, first = 0, gradient consistency sum V x_ji grad W = I (h = 2 dx)."""
+import math
+
 import numpy as np
 import pytest
 
 from fluid.geometry import lattice
-from fluid.kernels import CUBIC, WENDLAND_C2, dw_dq, dw_dq_select, sigma, w
+from fluid.kernels import CUBIC, WENDLAND_C2, dw_dq, sigma, w
 
 
 @pytest.mark.parametrize("kernel_id", [CUBIC, WENDLAND_C2])
@@ -49,26 +51,28 @@ def test_bad_kernel_id():
 
 
 @pytest.mark.parametrize("kernel_id", [CUBIC, WENDLAND_C2])
-def test_branch_free_derivative_is_the_kernels(kernel_id):
-    """dw_dq_select (the pair loops' branch-free form) equals dw_dq on 0 <= q < 2, both sides
-    of the cubic spline's joint at q = 1."""
-    s = sigma(kernel_id, 3, 1.0)
-    cubic = 1.0 if kernel_id == CUBIC else 0.0
-    for q in np.linspace(0.0, 1.999, 401):
-        assert dw_dq_select(q, s, cubic) == pytest.approx(dw_dq(kernel_id, q, s), rel=1e-12, abs=1e-14)
-
-
-def test_cubic_only_gradient_is_the_select_bit_for_bit():
-    """The continuity loops' cubic-spline copy (kernels.dw_dq_cubic, forces.kernel_gradient_cubic)
-    gives the very bits of the select form with cubic = 1.0, so choosing it changes no result."""
-    from fluid.forces import kernel_gradient, kernel_gradient_cubic
+def test_pair_loop_gradients_are_the_kernels_derivative(kernel_id):
+    """The continuity loops' gradient of each kernel (forces.kernel_gradient_cubic / _wendland)
+    gives F = (dW/dq)/(h r), r and D = 1/(r (r^2 + eta^2)) on 0 < q < 2, both sides of the
+    cubic spline's joint at q = 1, and not the other kernel's; the branch-free cubic dW/dq is
+    the kernel's."""
+    from fluid.forces import kernel_gradient_cubic, kernel_gradient_wendland
     from fluid.kernels import dw_dq_cubic
 
+    grads = {CUBIC: kernel_gradient_cubic, WENDLAND_C2: kernel_gradient_wendland}
     h = 0.013
-    s = sigma(CUBIC, 3, h)
+    s = sigma(kernel_id, 3, h)
     eta2 = 0.01 * h * h
     rng = np.random.default_rng(2)
-    for q in np.concatenate([np.linspace(0.0, 1.999, 401), rng.uniform(0.0, 2.0, 2000)]):
-        assert dw_dq_cubic(q, s) == dw_dq_select(q, s, 1.0)
+    for q in np.concatenate([np.linspace(0.001, 1.999, 401), rng.uniform(0.001, 2.0, 2000)]):
         r2 = (q * h) ** 2
-        assert kernel_gradient_cubic(r2, 1.0 / h, s, 1.0, eta2) == kernel_gradient(r2, 1.0 / h, s, 1.0, eta2)
+        F, r, D = grads[kernel_id](r2, 1.0 / h, s, 1.0 if kernel_id == CUBIC else 0.0, eta2)
+        r_ref = math.sqrt(r2)
+        assert r == pytest.approx(r_ref, rel=1e-15)
+        assert D == pytest.approx(1.0 / (r_ref * (r2 + eta2)), rel=1e-14)
+        assert F == pytest.approx(dw_dq(kernel_id, q, s) / (h * r_ref), rel=1e-12, abs=1e-14 * s / h**2)
+        if kernel_id == CUBIC:
+            assert dw_dq_cubic(q, s) == pytest.approx(dw_dq(CUBIC, q, s), rel=1e-12, abs=1e-14 * s)
+    other = grads[WENDLAND_C2 if kernel_id == CUBIC else CUBIC]
+    q = 0.7
+    assert other((q * h) ** 2, 1.0 / h, s, 0.0, eta2)[0] != pytest.approx(dw_dq(kernel_id, q, s) / (h * q * h), rel=1e-3)
