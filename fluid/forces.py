@@ -47,14 +47,13 @@ KERNEL_OPTS = dict(cache=True, parallel=True, fastmath=FAST, error_model="numpy"
 
 
 @njit(cache=True, inline="always")
-def kernel_gradient_wendland(r2, inv_h, s, cubic, eta2):
+def kernel_gradient_wendland(r2, inv_h, s, eta2):
     """F_ij with grad_i W_ij = F_ij x_ij for a pair at r^2 = |x_ij|^2 < (2h)^2, and r, and
     D = 1/(r (r^2 + eta^2)) (one division serves the delta-SPH 1/(r^2 + eta^2) = r D), for the
     Wendland C2 kernel: F = (dW/dq)/(h r) = -5 s (1 - q/2)^3 / h^2 (Wendland 1995; Dehnen &
-    Aly 2012, table 1), the factor q of dW/dq cancelling the 1/r. ``cubic`` is not used (the
-    loops pass one signature to either kernel's gradient). Evaluating only this polynomial,
-    not the cubic spline's beside it, takes 16 % off the continuity loop of the wave scenes
-    (stokes-294 at dx 0.5: 8.0 -> 6.7 ms a call)."""
+    Aly 2012, table 1), the factor q of dW/dq cancelling the 1/r. Evaluating only this
+    polynomial, not the cubic spline's beside it, takes 16 % off the continuity loop of the
+    wave scenes (stokes-294 at dx 0.5: 8.0 -> 6.7 ms a call)."""
     r = math.sqrt(r2) + 1e-300
     D = 1.0 / (r * (r2 + eta2))
     t = 1.0 - 0.5 * r * inv_h
@@ -63,7 +62,7 @@ def kernel_gradient_wendland(r2, inv_h, s, cubic, eta2):
 
 
 @njit(cache=True, inline="always")
-def kernel_gradient_cubic(r2, inv_h, s, cubic, eta2):
+def kernel_gradient_cubic(r2, inv_h, s, eta2):
     """:func:`kernel_gradient_wendland` for the cubic spline: F = (dW/dq)/(h r) (Monaghan
     1992), dW/dq = s (3 (1 - q)_+^2 - 0.75 (2 - q)^2) on q < 2, here with the 1/r from D.
     Each kernel's gradient goes to its own compiled copy of the continuity loop (a branch on
@@ -111,7 +110,6 @@ def continuity(x, v, rho, m, V, kind, i0, i1, nbr_start, nbr, kernel_id, h, s,
     sum runs over its list in order, so a row split (i0, i1) does not change the result.
     """
     inv_h = 1.0 / h
-    cubic = 1.0 if kernel_id == CUBIC else 0.0
     rs2 = 4.0 * h * h
     eta2 = 0.01 * h * h
     dcoef = 2.0 * delta * h * c0
@@ -120,14 +118,14 @@ def continuity(x, v, rho, m, V, kind, i0, i1, nbr_start, nbr, kernel_id, h, s,
     for i in prange(i0, i1):
         if kernel_id == CUBIC:  # one kernel per compiled copy (kernel_gradient_cubic)
             _continuity_row(kernel_gradient_cubic, i, x, v, rho, m, V, kind, nbr_start, nbr,
-                            inv_h, s, cubic, rs2, eta2, dcoef, gh, drho, pair_F, pair_j, n_int)
+                            inv_h, s, rs2, eta2, dcoef, gh, drho, pair_F, pair_j, n_int)
         else:
             _continuity_row(kernel_gradient_wendland, i, x, v, rho, m, V, kind, nbr_start, nbr,
-                            inv_h, s, cubic, rs2, eta2, dcoef, gh, drho, pair_F, pair_j, n_int)
+                            inv_h, s, rs2, eta2, dcoef, gh, drho, pair_F, pair_j, n_int)
 
 
 @njit(cache=True, inline="always")
-def _continuity_row(gradient, i, x, v, rho, m, V, kind, nbr_start, nbr, inv_h, s, cubic, rs2,
+def _continuity_row(gradient, i, x, v, rho, m, V, kind, nbr_start, nbr, inv_h, s, rs2,
                     eta2, dcoef, gh, drho, pair_F, pair_j, n_int):
     """Row i of :func:`continuity`; ``gradient`` the kernel gradient."""
     gh0, gh1, gh2 = gh
@@ -152,7 +150,7 @@ def _continuity_row(gradient, i, x, v, rho, m, V, kind, nbr_start, nbr, inv_h, s
         r2 = d0 * d0 + d1 * d1 + d2 * d2
         if r2 >= rs2:
             continue
-        F, r, D = gradient(r2, inv_h, s, cubic, eta2)
+        F, r, D = gradient(r2, inv_h, s, eta2)
         u0 = vi0 - v[j, 0]
         u1 = vi1 - v[j, 1]
         u2 = vi2 - v[j, 2]

@@ -85,7 +85,6 @@ def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, 
     compacts the pairs within the support into pair_j/pair_F at the positions of the half
     lists for the momentum stage. dim: 2 or 3 (2: x, v and g have zero third components)."""
     inv_h = 1.0 / h
-    cubic = 1.0 if kernel_id == CUBIC else 0.0
     rs2 = 4.0 * h * h
     eta2 = 0.01 * h * h
     dcoef = 2.0 * delta * h * c0
@@ -97,25 +96,25 @@ def continuity(x, v, rho, m, V, kind, i0, i1, n_local, hstart, hnbr, kernel_id, 
         # one kernel and one dimension per compiled copy (forces.kernel_gradient_cubic)
         if kernel_id == CUBIC and dim == 2:
             _continuity_rows(kernel_gradient_cubic, planar, x, v, rho, m, V, kind, r0, r1, c,
-                             n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
+                             n_local, hstart, hnbr, inv_h, s, rs2, eta2, dcoef, gh, drho,
                              acc, pair_F, pair_j, n_int)
         elif kernel_id == CUBIC:
             _continuity_rows(kernel_gradient_cubic, spatial, x, v, rho, m, V, kind, r0, r1, c,
-                             n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
+                             n_local, hstart, hnbr, inv_h, s, rs2, eta2, dcoef, gh, drho,
                              acc, pair_F, pair_j, n_int)
         elif dim == 2:
             _continuity_rows(kernel_gradient_wendland, planar, x, v, rho, m, V, kind, r0, r1, c,
-                             n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
+                             n_local, hstart, hnbr, inv_h, s, rs2, eta2, dcoef, gh, drho,
                              acc, pair_F, pair_j, n_int)
         else:
             _continuity_rows(kernel_gradient_wendland, spatial, x, v, rho, m, V, kind, r0, r1, c,
-                             n_local, hstart, hnbr, inv_h, s, cubic, rs2, eta2, dcoef, gh, drho,
+                             n_local, hstart, hnbr, inv_h, s, rs2, eta2, dcoef, gh, drho,
                              acc, pair_F, pair_j, n_int)
 
 
 @njit(cache=True, inline="always")
 def _continuity_rows(gradient, three_d, x, v, rho, m, V, kind, r0, r1, c, n_local, hstart, hnbr,
-                     inv_h, s, cubic, rs2, eta2, dcoef, gh, drho, acc, pair_F, pair_j, n_int):
+                     inv_h, s, rs2, eta2, dcoef, gh, drho, acc, pair_F, pair_j, n_int):
     """The rows [r0, r1) of :func:`continuity`, chunk c; ``gradient`` the kernel gradient,
     ``three_d`` :func:`planar` or :func:`spatial`."""
     gh0, gh1, gh2 = gh
@@ -143,7 +142,7 @@ def _continuity_rows(gradient, three_d, x, v, rho, m, V, kind, r0, r1, c, n_loca
             r2 = d0 * d0 + d1 * d1 + d2 * d2
             if r2 >= rs2:
                 continue
-            F, r, D = gradient(r2, inv_h, s, cubic, eta2)
+            F, r, D = gradient(r2, inv_h, s, eta2)
             u0 = vi0 - v[j, 0]
             u1 = vi1 - v[j, 1]
             u2 = vi2 - v[j, 2] if three_d() else 0.0

@@ -66,7 +66,7 @@ def test_pair_loop_gradients_are_the_kernels_derivative(kernel_id):
     rng = np.random.default_rng(2)
     for q in np.concatenate([np.linspace(0.001, 1.999, 401), rng.uniform(0.001, 2.0, 2000)]):
         r2 = (q * h) ** 2
-        F, r, D = grads[kernel_id](r2, 1.0 / h, s, 1.0 if kernel_id == CUBIC else 0.0, eta2)
+        F, r, D = grads[kernel_id](r2, 1.0 / h, s, eta2)
         r_ref = math.sqrt(r2)
         assert r == pytest.approx(r_ref, rel=1e-15)
         assert D == pytest.approx(1.0 / (r_ref * (r2 + eta2)), rel=1e-14)
@@ -75,4 +75,4 @@ def test_pair_loop_gradients_are_the_kernels_derivative(kernel_id):
             assert dw_dq_cubic(q, s) == pytest.approx(dw_dq(CUBIC, q, s), rel=1e-12, abs=1e-14 * s)
     other = grads[WENDLAND_C2 if kernel_id == CUBIC else CUBIC]
     q = 0.7
-    assert other((q * h) ** 2, 1.0 / h, s, 0.0, eta2)[0] != pytest.approx(dw_dq(kernel_id, q, s) / (h * q * h), rel=1e-3)
+    assert other((q * h) ** 2, 1.0 / h, s, eta2)[0] != pytest.approx(dw_dq(kernel_id, q, s) / (h * q * h), rel=1e-3)
