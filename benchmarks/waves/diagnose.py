@@ -6,6 +6,7 @@
     ... free dx=0.5 depth=24 periods=3   # free wave: floor fixed, deep tank (decay, period)
     python benchmarks/waves/diagnose.py layer                        # potential-flow amplifier
     python benchmarks/waves/diagnose.py beat RUN_DIR   # height trend with the free-wave beat removed
+    ... modes RUN_DIR [RUN_DIR ...] [fixed=0.73,0.64]     # free waves travelling each way
     ... profile dx=0.5 developed=true periods=4 [alpha=...]   # the drift of every label row
     ... profile ... hold=1         # the water's mean u held at the theory's (no floor-fed current)
     ... orbit dx=0.5 developed=true periods=5 [from=1]   # first-harmonic orbit of every label row
@@ -24,6 +25,11 @@ zero-up-crossing wave heights of the metric window (all gauges) with a line (wha
 ``height_decay_rel`` is) and with a line plus a beat at the free wave of the layer, period
 2 pi/(sigma - sigma_d) (fluid/wavemaker.py), and at the beat period that fits best (scanned
 over 2-5 T): the decay over 10 periods once the beat is removed, and the beat's amplitude.
+
+``modes`` reads a finished run as ``beat`` does and splits the gauges' signal at the wave
+number k into the forced wave, a free wave travelling the same way and one travelling the
+other way (the layer's free waves a ramp leaves; their frequencies fitted), relative to the
+forced wave.
 
 ``surface`` prints per period, at each level gauge: the gauge's height (max - min), the
 theory's, the height of the top particle row interpolated at the gauge, the theory's for that
@@ -290,7 +296,9 @@ def layer():
         print(f"d = {d:5.1f} m (kd = {k * d:.3f}): " + ", ".join(row))
 
 
-def beat(run_dir):
+def _finished_run(run_dir):
+    """(cfg, wave, metric window (t0, t1), gauge times t, elevations eta (3, n) above the SWL,
+    metrics) of a finished stokes run (summary.json, config.json, gauges.csv)."""
     import csv
     import json
     run = Path(run_dir)
@@ -298,20 +306,26 @@ def beat(run_dir):
     scene = get(conf["scene"])
     cfg = scene.resolve(conf["parameters"])
     wave = scene.wave(cfg)
-    t0, t1 = scene.window(cfg, wave)
-    T, H, d, k = wave.T, cfg["H"], cfg["depth"], wave.k
     with open(run / "gauges.csv") as f:
         rows = list(csv.DictReader(f))
     t = np.array([float(r["t"]) for r in rows])
+    eta = np.array([gauge_eta({f"eta_g{i}": [float(r[f"eta_g{i}"]) for r in rows]}, i, cfg["depth"])
+                    for i in range(3)])
+    metrics = json.loads((run / "summary.json").read_text())["metrics"]
+    return cfg, wave, scene.window(cfg, wave), t, eta, metrics
+
+
+def beat(run_dir):
+    cfg, wave, (t0, t1), t, eta, metrics = _finished_run(run_dir)
+    T, H, d, k = wave.T, cfg["H"], cfg["depth"], wave.k
     inw = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
     hh, tt = [], []
     for i in range(3):
-        eta = gauge_eta({f"eta_g{i}": [float(r[f"eta_g{i}"]) for r in rows]}, i, d)
-        w = zero_upcrossing_waves(t[inw], eta[inw])
+        w = zero_upcrossing_waves(t[inw], eta[i][inw])
         hh.append(w["H"])
         tt.append(w["t"])
     hh, tt = np.concatenate(hh), np.concatenate(tt)
-    metric = json.loads((run / "summary.json").read_text())["metrics"]["height_decay_rel"]
+    metric = metrics["height_decay_rel"]
 
     def fit(period):
         cols = [np.ones_like(tt), tt]
@@ -329,12 +343,51 @@ def beat(run_dir):
     (dec_b, amp_b, res_b), pb = min(scan, key=lambda x: x[0][2])
     dec0, _, res0 = fit(0.0)
     dec_t, amp_t, res_t = fit(p_th)
-    print(f"{run}: window {t0:.1f}-{t1:.1f} s, {len(hh)} waves; height_decay_rel {metric:.4f}")
+    print(f"{run_dir}: window {t0:.1f}-{t1:.1f} s, {len(hh)} waves; height_decay_rel {metric:.4f}")
     print(f"  line only: decay {dec0:.4f} (rms residual {res0:.4f} H)")
     print(f"  + beat at the layer's free wave ({p_th / T:.2f} T): decay {dec_t:.4f}, beat "
           f"amplitude {amp_t:.4f} H (residual {res_t:.4f} H)")
     print(f"  + beat at the best-fitting period ({pb:.2f} T): decay {dec_b:.4f}, amplitude "
           f"{amp_b:.4f} H (residual {res_b:.4f} H)")
+
+
+def modes(run_dir, fixed=None):
+    """The free waves of a finished run, travelling each way, over its metric window.
+
+    The three level gauges stand at x = 0, L/3, 2L/3 of the one-wave-length tank, so
+    C(t) = (1/3) sum_g eta_g e^{-i k x_g} is the amplitude of e^{ikx} exactly (the 2k wave
+    aliases into it as e^{-2ikx}, the mean and 3k drop out). With eta = a cos(kx - sigma t):
+    C = (a/2) e^{-i sigma t}; a wave of wave number k travelling the same way at sigma_f adds
+    e^{-i sigma_f t}, one travelling the other way at sigma_b adds e^{+i sigma_b t}. C is
+    fitted by least squares with these three, the bound second harmonic's alias (e^{+-2 i sigma
+    t}) and a constant; sigma_f and sigma_b are scanned (0.60-0.80 and 0.50-0.90 sigma) for the
+    smallest residual, or ``fixed`` = (sigma_f, sigma_b) / sigma. Prints each amplitude / a,
+    the free waves' relative to the forced one, and the rms residual / a."""
+    import itertools
+    cfg, wave, (t0, t1), t, eta, _ = _finished_run(run_dir)
+    k, L, s = wave.k, cfg["L"], wave.sigma
+    if abs(k * L - 2 * math.pi) > 1e-6:
+        raise SystemExit(f"modes: the tank is {k * L / (2 * math.pi):.4g} wave lengths long; "
+                         "allowed: one (gauges at 0, L/3, 2L/3)")
+    inw = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    xg = np.arange(3) * L / 3
+    C = (eta * np.exp(-1j * k * xg)[:, None]).mean(axis=0)[inw]
+    tt = t[inw]
+    grid = ([tuple(fixed)] if fixed else
+            itertools.product(np.linspace(0.6, 0.8, 21), np.linspace(0.5, 0.9, 21)))
+    best = None
+    for sf, sb in grid:
+        A = np.exp(1j * np.outer(tt, [-s, -sf * s, sb * s, 2 * s, -2 * s, 0.0]))
+        c = np.linalg.lstsq(A, C, rcond=None)[0]
+        r = float(np.linalg.norm(A @ c - C)) / math.sqrt(len(tt))
+        if best is None or r < best[0]:
+            best = (r, sf, sb, c)
+    r, sf, sb, c = best
+    a = wave.a
+    print(f"{run_dir}: window {t0:.1f}-{t1:.1f} s; forced {2 * abs(c[0]) / a:.4f} a; free wave "
+          f"the same way (sigma_f {sf:.3f} sigma) {abs(c[1] / c[0]):.4f}, phase "
+          f"{np.angle(c[1] / c[0]):+.2f}; the other way (sigma_b {sb:.3f} sigma) "
+          f"{abs(c[2] / c[0]):.4f}; residual {2 * r / a:.4f} a")
 
 
 if __name__ == "__main__":
@@ -344,6 +397,10 @@ if __name__ == "__main__":
         layer()
     elif cmd == "beat":
         beat(sys.argv[2])
+    elif cmd == "modes":
+        fx = args.pop("fixed", None)
+        for run_dir in (a for a in sys.argv[2:] if "=" not in a):
+            modes(run_dir, tuple(float(v) for v in fx.split(",")) if fx else None)
     else:
         per = float(args.pop("periods", 3))
         if cmd == "profile":

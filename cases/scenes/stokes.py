@@ -39,7 +39,11 @@ after an EOS change at round-off level: w_tracer_rms_rel 0.251 / 0.333, height_d
 0.034 / -0.021 (section 17). The ramped height_decay_rel is the beat of the
 free wave the ramp leaves (5.5-6.5 % of H, period about 3.1-3.6 T) over the 7-period window;
 with the beat fitted out the ramped waves grow 1-4 % per 10 periods like the developed ones
-(section 9, ``diagnose.py beat``).
+(section 9, ``diagnose.py beat``). That free wave travels with the forced one (4.5-5 % of its
+amplitude) at 0.72-0.74 sigma, not at the linear layer's 0.687 sigma (the steep forced wave
+shifts it), so the linear spacing of the twin ramp misses it; tuning the halves' spacing and
+shares to cancel it leaves as much free wave travelling the other way, and within two periods
+no sum of half-cosine ramps cancels both (section 18, ``diagnose.py modes``).
 
 ``floor = faces``: the floor is a chain of structure faces instead of wall particles (the
 paper's structure-face walls; issue "structure faces with prescribed motion"): nodes every dx
