@@ -6,7 +6,7 @@
     ... free dx=0.5 depth=24 periods=3   # free wave: floor fixed, deep tank (decay, period)
     python benchmarks/waves/diagnose.py layer                        # potential-flow amplifier
     python benchmarks/waves/diagnose.py beat RUN_DIR   # height trend with the free-wave beat removed
-    ... modes RUN_DIR [RUN_DIR ...] [fixed=0.73,0.64]     # free waves travelling each way
+    ... modes RUN_DIR [RUN_DIR ...]   # free waves travelling each way (free_wave_rel, counter_wave_rel)
     ... profile dx=0.5 developed=true periods=4 [alpha=...]   # the drift of every label row
     ... profile ... hold=1         # the water's mean u held at the theory's (no floor-fed current)
     ... orbit dx=0.5 developed=true periods=5 [from=1]   # first-harmonic orbit of every label row
@@ -49,7 +49,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from cases.scenes import get  # noqa: E402
-from cases.scenes.stokes import gauge_eta, unwrap_periodic, zero_upcrossing_waves  # noqa: E402
+from cases.scenes.stokes import free_waves, gauge_eta, unwrap_periodic, zero_upcrossing_waves  # noqa: E402
 from fluid.particles import Kind  # noqa: E402
 
 
@@ -351,43 +351,16 @@ def beat(run_dir):
           f"{amp_b:.4f} H (residual {res_b:.4f} H)")
 
 
-def modes(run_dir, fixed=None):
-    """The free waves of a finished run, travelling each way, over its metric window.
-
-    The three level gauges stand at x = 0, L/3, 2L/3 of the one-wave-length tank, so
-    C(t) = (1/3) sum_g eta_g e^{-i k x_g} is the amplitude of e^{ikx} exactly (the 2k wave
-    aliases into it as e^{-2ikx}, the mean and 3k drop out). With eta = a cos(kx - sigma t):
-    C = (a/2) e^{-i sigma t}; a wave of wave number k travelling the same way at sigma_f adds
-    e^{-i sigma_f t}, one travelling the other way at sigma_b adds e^{+i sigma_b t}. C is
-    fitted by least squares with these three, the bound second harmonic's alias (e^{+-2 i sigma
-    t}) and a constant; sigma_f and sigma_b are scanned (0.60-0.80 and 0.50-0.90 sigma) for the
-    smallest residual, or ``fixed`` = (sigma_f, sigma_b) / sigma. Prints each amplitude / a,
-    the free waves' relative to the forced one, and the rms residual / a."""
-    import itertools
+def modes(run_dir):
+    """The free waves of a finished run over its metric window (cases.scenes.stokes.free_waves,
+    the scene's free_wave_rel and counter_wave_rel), with their fitted frequencies and the
+    fit's residual."""
     cfg, wave, (t0, t1), t, eta, _ = _finished_run(run_dir)
-    k, L, s = wave.k, cfg["L"], wave.sigma
-    if abs(k * L - 2 * math.pi) > 1e-6:
-        raise SystemExit(f"modes: the tank is {k * L / (2 * math.pi):.4g} wave lengths long; "
-                         "allowed: one (gauges at 0, L/3, 2L/3)")
     inw = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
-    xg = np.arange(3) * L / 3
-    C = (eta * np.exp(-1j * k * xg)[:, None]).mean(axis=0)[inw]
-    tt = t[inw]
-    grid = ([tuple(fixed)] if fixed else
-            itertools.product(np.linspace(0.6, 0.8, 21), np.linspace(0.5, 0.9, 21)))
-    best = None
-    for sf, sb in grid:
-        A = np.exp(1j * np.outer(tt, [-s, -sf * s, sb * s, 2 * s, -2 * s, 0.0]))
-        c = np.linalg.lstsq(A, C, rcond=None)[0]
-        r = float(np.linalg.norm(A @ c - C)) / math.sqrt(len(tt))
-        if best is None or r < best[0]:
-            best = (r, sf, sb, c)
-    r, sf, sb, c = best
-    a = wave.a
-    print(f"{run_dir}: window {t0:.1f}-{t1:.1f} s; forced {2 * abs(c[0]) / a:.4f} a; free wave "
-          f"the same way (sigma_f {sf:.3f} sigma) {abs(c[1] / c[0]):.4f}, phase "
-          f"{np.angle(c[1] / c[0]):+.2f}; the other way (sigma_b {sb:.3f} sigma) "
-          f"{abs(c[2] / c[0]):.4f}; residual {2 * r / a:.4f} a")
+    f = free_waves(t[inw], eta[:, inw], wave, cfg["depth"])
+    print(f"{run_dir}: window {t0:.1f}-{t1:.1f} s; forced {f['forced']:.4f} a; free wave "
+          f"the same way (sigma_f {f['sigma_f']:.3f} sigma) {f['same']:.4f}; the other way "
+          f"(sigma_b {f['sigma_b']:.3f} sigma) {f['other']:.4f}; residual {f['residual']:.4f} a")
 
 
 if __name__ == "__main__":
@@ -398,9 +371,8 @@ if __name__ == "__main__":
     elif cmd == "beat":
         beat(sys.argv[2])
     elif cmd == "modes":
-        fx = args.pop("fixed", None)
-        for run_dir in (a for a in sys.argv[2:] if "=" not in a):
-            modes(run_dir, tuple(float(v) for v in fx.split(",")) if fx else None)
+        for run_dir in sys.argv[2:]:
+            modes(run_dir)
     else:
         per = float(args.pop("periods", 3))
         if cmd == "profile":

@@ -99,7 +99,11 @@ Metrics (summary.json), over t in [T_ramp + T, t_end] (periods 3 to 10 by defaul
   first period of the run to the last, over the depth d (= relative change of water volume;
   periodic, so no particle is ever lost);
 * ``p_deep_error_rel``: RMS(p_gauge - p_theory)/(rho g a e^{k y_g}) at the deep gauge, p_theory
-  the EOS-consistent hydrostatic pressure plus the second-order dynamic pressure.
+  the EOS-consistent hydrostatic pressure plus the second-order dynamic pressure;
+* ``free_wave_rel``, ``counter_wave_rel``: amplitude of the free wave of wave number k that
+  travels with the forced one / the other way, over the forced wave's (what a ramp or a start
+  leaves; :func:`free_waves`); NaN when the window is shorter than the beat 2 pi/(sigma - sigma_d)
+  would need to tell them apart.
 """
 from __future__ import annotations
 
@@ -354,6 +358,9 @@ class StokesScene(Scene):
                 out["height_decay_rel"] = nan
         else:
             out["crest_error_rel"] = out["trough_error_rel"] = out["height_decay_rel"] = nan
+        fw = free_waves(t[inw], np.array([gauge_eta(gz, i, d)[inw] for i in range(N_GAUGES)]),
+                        wave, d)
+        out["free_wave_rel"], out["counter_wave_rel"] = fw["same"], fw["other"]
         # mass: mean level over all gauges in the first and the last period of the run
         lev = np.mean([gauge_eta(gz, i, d) for i in range(N_GAUGES)], axis=0)
         first = t <= t[0] + T
@@ -420,6 +427,49 @@ def eos_hydrostatic_pressure(depth, fc) -> np.ndarray:
 def _rms(x) -> float:
     x = np.asarray(x, dtype=float)
     return float(np.sqrt(np.mean(x * x))) if x.size else float("nan")
+
+
+def free_waves(t: np.ndarray, eta: np.ndarray, wave: StokesWave, depth: float) -> dict[str, float]:
+    """The forced wave and the free waves of wave number k in the level gauges g0..g2.
+
+    The gauges stand L/3 apart along the heading, so C(t) = (1/3) sum_g eta_g e^{-2 pi i g/3}
+    is the amplitude of e^{i k s} exactly (the 2k wave aliases into it as e^{-2iks}; the mean
+    and 3k drop out). The forced wave a cos(k s - sigma t) gives (a/2) e^{-i sigma t}; a free
+    wave travelling the same way at sigma_f adds e^{-i sigma_f t}, one travelling the other
+    way at sigma_b adds e^{+i sigma_b t}. C is fitted by least squares with these, the bound
+    second harmonic's alias (e^{+-2 i sigma t}) and a constant; sigma_f and sigma_b are
+    scanned within 0.1 sigma of the layer's sigma_d = sqrt(g k tanh(k d)) (a steep forced wave
+    shifts them: benchmarks/waves/README.md section 18), the pair with the smallest residual
+    kept. eta: (3, n) elevations at the times t (the window). Returns the amplitudes over a
+    (``forced``, ``same``, ``other``: the free ones over the forced one), the two frequencies
+    over sigma and the rms residual over a; NaN where the window is shorter than one beat
+    2 pi/(sigma - sigma_d)."""
+    nan = float("nan")
+    out = {"forced": nan, "same": nan, "other": nan, "sigma_f": nan, "sigma_b": nan,
+           "residual": nan}
+    t = np.asarray(t, dtype=float)
+    s = wave.sigma
+    r_d = math.sqrt(wave.g * wave.k * math.tanh(wave.k * depth)) / s
+    if len(t) < 16 or not np.all(np.isfinite(eta)):
+        return out
+    span = float(t[-1] - t[0])
+    hi = min(r_d + 0.1, 1.0 - 2.0 * math.pi / (s * span))  # resolvable from the forced wave
+    if hi < r_d - 0.1 or (1.0 - r_d) * s * span < 2.0 * math.pi:
+        return out
+    C = (np.asarray(eta) * np.exp(-2j * math.pi * np.arange(3) / 3)[:, None]).mean(axis=0)
+    best = None
+    for rf in np.linspace(r_d - 0.1, hi, 21):
+        for rb in np.linspace(r_d - 0.1, r_d + 0.1, 21):
+            A = np.exp(1j * np.outer(t, s * np.array([-1.0, -rf, rb, 2.0, -2.0, 0.0])))
+            c = np.linalg.lstsq(A, C, rcond=None)[0]
+            res = float(np.linalg.norm(A @ c - C))
+            if best is None or res < best[0]:
+                best = (res, rf, rb, c)
+    res, rf, rb, c = best
+    f = abs(c[0])
+    out.update(forced=2.0 * f / wave.a, same=abs(c[1]) / f, other=abs(c[2]) / f,
+               sigma_f=float(rf), sigma_b=float(rb), residual=2.0 * res / math.sqrt(len(t)) / wave.a)
+    return out
 
 
 def gauge_eta(gz, i: int, depth: float) -> np.ndarray:

@@ -8,7 +8,7 @@ import pytest
 from cases.runner import run
 from cases.scene import ConfigError
 from cases.scenes import get
-from cases.scenes.stokes import mean_drift_speed, unwrap_periodic, zero_upcrossing_waves
+from cases.scenes.stokes import free_waves, mean_drift_speed, unwrap_periodic, zero_upcrossing_waves
 from fluid.stokes import StokesWave
 
 
@@ -47,6 +47,31 @@ def test_wave_analysis_on_the_analytic_signal():
     assert np.allclose(waves["crest"], w.crest, rtol=2e-3)
     assert np.allclose(waves["trough"], w.trough, rtol=2e-3)
     assert np.allclose(waves["T"], w.T, rtol=1e-3)
+
+
+def test_free_waves_found_in_a_synthetic_signal():
+    """Forced wave, free waves travelling each way and the bound harmonic at three gauges L/3
+    apart: free_waves returns their amplitudes and frequencies; a short window gives NaN."""
+    w = StokesWave(4.0, L=73.5, deep=True)
+    d = 6.0
+    s, k, a = w.sigma, w.k, w.a
+    r_d = math.sqrt(w.g * k * math.tanh(k * d)) / s
+    t = np.arange(0.0, 7 * w.T, w.T / 50)
+    x = np.arange(3)[:, None] * w.L / 3
+    eta = (a * np.cos(k * x - s * t) + 0.05 * a * np.cos(k * x - (r_d + 0.04) * s * t + 1.0)
+           + 0.01 * a * np.cos(-k * x - (r_d - 0.05) * s * t + 0.3)
+           + 0.5 * k * a * a * np.cos(2 * (k * x - s * t)))
+    f = free_waves(t, eta, w, d)
+    assert f["forced"] == pytest.approx(1.0, abs=2e-3)
+    assert f["same"] == pytest.approx(0.05, abs=2e-3)
+    assert f["other"] == pytest.approx(0.01, abs=2e-3)
+    assert f["sigma_f"] == pytest.approx(r_d + 0.04, abs=0.006)
+    assert f["sigma_b"] == pytest.approx(r_d - 0.05, abs=0.006)
+    assert f["residual"] < 0.01
+    clean = free_waves(t, a * np.cos(k * x - s * t), w, d)
+    assert clean["same"] < 1e-3 and clean["other"] < 1e-3
+    short = free_waves(t[t < 2 * w.T], eta[:, t < 2 * w.T], w, d)
+    assert math.isnan(short["same"]) and math.isnan(short["other"])
 
 
 def test_drift_and_unwrap_on_the_analytic_orbit():
