@@ -171,6 +171,8 @@ def migrate(comm, P, decomp, owner=None) -> int:
         unpack_rows(got[r], arrays, row)
         row += got[r].shape[0]
     P.n_local = row
+    if n_out or n_in:
+        P.layout += 1
     return n_out
 
 

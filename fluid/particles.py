@@ -37,6 +37,10 @@ FIELDS = {
     "drho": (np.float64, ()),   # D rho / Dt [kg/m^3/s]
     "a": (np.float64, (3,)),    # Dv/Dt [m/s^2]
 }
+#: arrays a step does not change: only set-up, a reordering of the rows (permute_local, a
+#: migration between ranks) or load_state changes them, and each of those bumps
+#: Particles.layout (the solver's last-good copy takes them only then)
+CONSTANT_FIELDS = ("gid", "kind", "group", "x0", "m")
 #: arrays allocated only when the scene asks for the physics that needs them
 OPTIONAL_FIELDS = {
     "dx_xsph": (np.float64, (3,)),  # XSPH velocity correction, eq. (4) [m/s]
@@ -56,6 +60,8 @@ class Particles:
             dtype, shape = spec[name]
             setattr(self, name, np.zeros((self.capacity,) + shape, dtype=dtype))
         self.group[:] = -1
+        #: bumped whenever the local rows are reordered, exchanged or reloaded (CONSTANT_FIELDS)
+        self.layout = 0
         self.ghost_src = np.zeros(0, dtype=np.int64)
         self.ghost_shift = np.zeros((0, 3))
 
@@ -92,6 +98,7 @@ class Particles:
         for name, arr in self.arrays().items():
             arr[:n] = arr[:n][order]
         self.n_ghost = 0
+        self.layout += 1
 
     def state(self, prefix: str = "p_") -> dict[str, np.ndarray]:
         """Copies of the local rows of every array (restart files)."""
@@ -104,3 +111,4 @@ class Particles:
         self.n_local, self.n_ghost = n, 0
         for name in self.names:
             getattr(self, name)[:n] = state[prefix + name]
+        self.layout += 1

@@ -163,6 +163,38 @@ def test_last_good_state_is_the_whole_state_the_step_started_from():
         assert np.array_equal(good[k], start[k]), k
 
 
+def test_last_good_state_after_the_rows_were_reordered():
+    """The last-good copy leaves the arrays no step changes (gid, kind, group, x0, m) alone
+    while the rows keep their order; after a list build reordered them it must take them
+    again, and after a migration or load_state too (Particles.layout)."""
+    S = xsph_periodic_solver()
+    P = S.P
+    for _ in range(3):
+        S.step()
+    for force_build in (True, False, False):
+        if force_build:
+            S.search.x_build = np.zeros((0, 3))  # this step rebuilds and sorts the rows by cell
+        layout = P.layout
+        S.step()
+        assert (P.layout != layout) == force_build
+        start = P.state()
+        S.step()
+        good = S.last_good_state()
+        for k in start:
+            assert np.array_equal(good[k], start[k]), k
+    st = S.state()
+    order = np.roll(np.arange(P.n_local), 7)
+    for k in list(st):
+        if k.startswith("p_"):
+            st[k] = st[k][order]
+    S.load_state(st)
+    start = P.state()
+    S.step()
+    good = S.last_good_state()
+    for k in start:
+        assert np.array_equal(good[k], start[k]), k
+
+
 def test_last_good_state_of_a_step_stopped_in_its_list_build():
     """A step stopped (Ctrl-C, an error) in its list build, after the rows were reordered:
     the last good state must still be one state, row by row (it mixed the rows' gid, mass and
