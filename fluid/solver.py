@@ -311,7 +311,7 @@ class FluidSolver:
         if cfg.xsph > 0 and self.symmetric:
             symmetric.xsph(P.x, P.v, P.rho, P.m, P.kind, P.n_local, S.half_start, self._pair_j,
                            self._n_int, self.kernel_id, self.h, self.s, cfg.xsph,
-                           self._dx_xsph, self._chunks(self._dx_xsph))
+                           self._dx_xsph, self._chunks(self._dx_xsph), cfg.dim)
         elif cfg.xsph > 0:
             forces.xsph(P.x, P.v, P.rho, P.m, P.kind, 0, P.n_local, S.nbr_start, self._pair_j,
                         self._n_int, self.kernel_id, self.h, self.s, cfg.xsph, self._dx_xsph)

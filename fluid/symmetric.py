@@ -27,7 +27,7 @@ the wrap-around test of negative indices on every gathered array, a quarter of t
 continuity loop's time (the results are the same bits). Mixed signed/unsigned integer
 arithmetic gives a float in numba, so both sides of a comparison are unsigned.
 
-Dimension: the continuity and momentum loops are compiled once for 2D and once for 3D (the
+Dimension: the continuity, momentum and XSPH loops are compiled once for 2D and once for 3D (the
 argument ``dim``, passed on as a function :func:`planar` or :func:`spatial` that returns a
 constant, like the kernel gradient): in 2D every third component is zero, and the 2D copy
 neither gathers nor computes nor scatters it (2D bench state, one process: continuity 12.4 ->
@@ -252,49 +252,70 @@ def _momentum_rows(three_d, x, v, rho, pr, c, m, kind, r0, r1, ch, n_local, hsta
 
 
 @njit(**KERNEL_OPTS)
-def xsph(x, v, rho, m, kind, n_local, hstart, pair_j, n_int, kernel_id, h, s, eps, dx_xsph, acc):
+def xsph(x, v, rho, m, kind, n_local, hstart, pair_j, n_int, kernel_id, h, s, eps, dx_xsph, acc,
+         dim):
     """XSPH correction (eq. 4) of every local fluid row from the compacted half-list pairs;
-    ``dx_xsph`` and ``acc`` are zeroed here (one call per step, no row split)."""
+    ``dx_xsph`` and ``acc`` are zeroed here (one call per step, no row split). dim: 2 or 3
+    (one compiled copy each, as :func:`continuity`)."""
     inv_h = 1.0 / h
     nchunk = acc.shape[0]
-    nl = np.uint64(n_local)
     for i in prange(n_local):
         dx_xsph[i, 0] = 0.0
         dx_xsph[i, 1] = 0.0
         dx_xsph[i, 2] = 0.0
     for ch in prange(nchunk):
-        for i in range(cut(hstart, 0, n_local, ch, nchunk), cut(hstart, 0, n_local, ch + 1, nchunk)):
-            if kind[i] != FLUID:
-                continue
-            rhoi = rho[i]
-            mi = m[i]
-            xs0 = 0.0
-            xs1 = 0.0
-            xs2 = 0.0
-            k0 = np.uint64(hstart[i])
-            for k in range(k0, k0 + np.uint64(n_int[i])):
-                j = np.uint64(pair_j[k])
-                if kind[j] != FLUID:
-                    continue
-                d0 = x[i, 0] - x[j, 0]
-                d1 = x[i, 1] - x[j, 1]
-                d2 = x[i, 2] - x[j, 2]
-                q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h
-                wij = eps * w(kernel_id, q, s) / (0.5 * (rhoi + rho[j]))
-                u0 = wij * (v[j, 0] - v[i, 0])
-                u1 = wij * (v[j, 1] - v[i, 1])
-                u2 = wij * (v[j, 2] - v[i, 2])
-                xs0 += m[j] * u0
-                xs1 += m[j] * u1
-                xs2 += m[j] * u2
-                if j < nl:
-                    acc[ch, j, 0] -= mi * u0
-                    acc[ch, j, 1] -= mi * u1
-                    acc[ch, j, 2] -= mi * u2
-            dx_xsph[i, 0] += xs0
-            dx_xsph[i, 1] += xs1
-            dx_xsph[i, 2] += xs2
+        r0 = cut(hstart, 0, n_local, ch, nchunk)
+        r1 = cut(hstart, 0, n_local, ch + 1, nchunk)
+        if dim == 2:
+            _xsph_rows(planar, x, v, rho, m, kind, r0, r1, ch, n_local, hstart, pair_j, n_int,
+                       kernel_id, inv_h, s, eps, dx_xsph, acc)
+        else:
+            _xsph_rows(spatial, x, v, rho, m, kind, r0, r1, ch, n_local, hstart, pair_j, n_int,
+                       kernel_id, inv_h, s, eps, dx_xsph, acc)
     merge3(acc, dx_xsph, n_local)
+
+
+@njit(cache=True, inline="always")
+def _xsph_rows(three_d, x, v, rho, m, kind, r0, r1, ch, n_local, hstart, pair_j, n_int,
+               kernel_id, inv_h, s, eps, dx_xsph, acc):
+    """The rows [r0, r1) of :func:`xsph`, chunk ch; ``three_d`` :func:`planar` or
+    :func:`spatial`."""
+    nl = np.uint64(n_local)
+    for i in range(r0, r1):
+        if kind[i] != FLUID:
+            continue
+        rhoi = rho[i]
+        mi = m[i]
+        xs0 = 0.0
+        xs1 = 0.0
+        xs2 = 0.0
+        k0 = np.uint64(hstart[i])
+        for k in range(k0, k0 + np.uint64(n_int[i])):
+            j = np.uint64(pair_j[k])
+            if kind[j] != FLUID:
+                continue
+            d0 = x[i, 0] - x[j, 0]
+            d1 = x[i, 1] - x[j, 1]
+            d2 = x[i, 2] - x[j, 2] if three_d() else 0.0
+            q = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h
+            wij = eps * w(kernel_id, q, s) / (0.5 * (rhoi + rho[j]))
+            u0 = wij * (v[j, 0] - v[i, 0])
+            u1 = wij * (v[j, 1] - v[i, 1])
+            u2 = wij * (v[j, 2] - v[i, 2]) if three_d() else 0.0
+            mj = m[j]
+            xs0 += mj * u0
+            xs1 += mj * u1
+            if three_d():
+                xs2 += mj * u2
+            if j < nl:
+                acc[ch, j, 0] -= mi * u0
+                acc[ch, j, 1] -= mi * u1
+                if three_d():
+                    acc[ch, j, 2] -= mi * u2
+        dx_xsph[i, 0] += xs0
+        dx_xsph[i, 1] += xs1
+        if three_d():
+            dx_xsph[i, 2] += xs2
 
 
 @njit(**KERNEL_OPTS)

@@ -9,6 +9,7 @@
     ... modes RUN_DIR [RUN_DIR ...]   # free waves travelling each way (free_wave_rel, counter_wave_rel)
     ... profile dx=0.5 developed=true periods=4 [alpha=...]   # the drift of every label row
     ... profile ... hold=1         # the water's mean u held at the theory's (no floor-fed current)
+    ... profile ... nudge=1        # the water's velocities relaxed to the theory's for the first period
     ... orbit dx=0.5 developed=true periods=5 [from=1]   # first-harmonic orbit of every label row
 
 ``profile`` follows every water particle and prints, per label depth, the mean drift over
@@ -84,6 +85,29 @@ def hold_transport(model, cfg, tau_periods=0.25):
         f = P.kind[:n] == Kind.FLUID
         um = np.sum(P.m[:n][f] * P.v[:n][f, 0]) / np.sum(P.m[:n][f])
         P.a[:n][f, 0] -= (um - model.maker.ramp(solver.t)[0] ** 2 * us_mean) / tau
+    S.add_force_hook(hook)
+
+
+def nudge_start(model, t_nudge_periods, tau_periods=0.05):
+    """Force hook: over the first ``t_nudge_periods`` every water particle's velocity is relaxed
+    to its label's Lagrangian velocity in the theory, over tau (full strength for the first
+    half, fading linearly to zero by the end): the SPH state settles on the wave before it is
+    let go (positions follow the velocities; density from the continuity equation)."""
+    S, P, w = model.solver, model.solver.P, model.wave
+    T = w.T
+    t_n, tau = t_nudge_periods * T, tau_periods * T
+    maker = model.maker
+
+    def hook(solver):
+        if solver.t >= t_n:
+            return
+        g = 1.0 if solver.t < 0.5 * t_n else 2.0 * (1.0 - solver.t / t_n)
+        n = P.n_local
+        f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
+        X0 = np.ascontiguousarray(P.x0[f])
+        X, V = np.empty_like(X0), np.empty_like(X0)
+        maker.evaluate(solver.t, X0, X, V)
+        P.a[f] += (g / tau) * (V - P.v[f])
     S.add_force_hook(hook)
 
 
@@ -177,7 +201,7 @@ def free(periods=3.0, **vals):
     return rec
 
 
-def track(periods=4.0, hold=False, euler_start=False, **vals):
+def track(periods=4.0, hold=False, euler_start=False, nudge=0.0, **vals):
     """Run stokes-73.5 (settings ``vals``) for ``periods`` and sample every water particle 50
     times a period: (t, X, Y, rows, z0, lab, model, cfg), X unwrapped across the periodic box,
     columns in the order of ``lab`` (labels) and ``rows`` (label row, 0 at the floor)."""
@@ -187,6 +211,8 @@ def track(periods=4.0, hold=False, euler_start=False, **vals):
     m = sc.build(cfg)
     if hold:
         hold_transport(m, cfg)
+    if nudge:
+        nudge_start(m, nudge)
     S, P, w = m.solver, m.solver.P, m.wave
     if euler_start:  # the fluid's start velocities from the Eulerian field at its positions
         f = np.nonzero(P.kind[: P.n_local] == Kind.FLUID)[0]
@@ -216,8 +242,8 @@ def track(periods=4.0, hold=False, euler_start=False, **vals):
     return t, X, Y, rows, z0, lab, m, cfg
 
 
-def profile(periods=4.0, hold=False, euler_start=False, **vals):
-    t, X, Y, rows, z0, lab, m, cfg = track(periods, hold, euler_start, **vals)
+def profile(periods=4.0, hold=False, euler_start=False, nudge=0.0, **vals):
+    t, X, Y, rows, z0, lab, m, cfg = track(periods, hold, euler_start, nudge, **vals)
     S, w = m.solver, m.wave
     dx, T, k = cfg["dx"], w.T, w.k
     nr = rows.max() + 1
@@ -377,7 +403,8 @@ if __name__ == "__main__":
         per = float(args.pop("periods", 3))
         if cmd == "profile":
             profile(per, hold=args.pop("hold", "0") == "1",
-                    euler_start=args.pop("euler_start", "0") == "1", **args)
+                    euler_start=args.pop("euler_start", "0") == "1",
+                    nudge=float(args.pop("nudge", 0)), **args)
         elif cmd == "orbit":
             orbit(per, hold=args.pop("hold", "0") == "1", t_from=float(args.pop("from", 1)), **args)
         elif cmd == "surface":

@@ -119,7 +119,8 @@ def test_thread_chunks_cover_the_rows_in_order_with_equal_list_shares():
 
 
 def test_the_2d_copy_of_the_pair_loops_gives_the_3d_copy_rates_on_a_2d_state():
-    """The 2D copies leave out the third components, which are zero in a 2D scene."""
+    """The 2D copies (continuity, momentum, XSPH) leave out the third components, which are
+    zero in a 2D scene."""
     from fluid import symmetric
     cfg, P = periodic_box_with_floor(2)
     S = FluidSolver(cfg, P)
@@ -140,8 +141,11 @@ def test_the_2d_copy_of_the_pair_loops_gives_the_3d_copy_rates_on_a_2d_state():
                            S._pair_j, S._n_int, S._pair_F, S.h, cfg.alpha, cfg.beta,
                            (cfg.varphi * S.h) ** 2, P.a, S._phimax, S._chunks(P.a),
                            S._chunks(S._phimax), dim)
-        out[dim] = (P.drho[:n].copy(), P.a[:n].copy(), S._phimax[:n].copy())
-    for k, name in enumerate(("drho", "a", "phimax")):
+        symmetric.xsph(P.x, P.v, P.rho, P.m, P.kind, n, Sr.half_start, S._pair_j, S._n_int,
+                       S.kernel_id, S.h, S.s, cfg.xsph, P.dx_xsph, S._chunks(P.dx_xsph), dim)
+        out[dim] = (P.drho[:n].copy(), P.a[:n].copy(), S._phimax[:n].copy(),
+                    P.dx_xsph[:n].copy())
+    for k, name in enumerate(("drho", "a", "phimax", "dx_xsph")):
         scale = np.abs(out[3][k]).max()
         assert scale > 0 and np.abs(out[2][k] - out[3][k]).max() <= 1e-13 * scale, name
     assert np.all(out[2][1][:, 2] == 1.0) and np.all(out[3][1][:, 2] == 1.0)
