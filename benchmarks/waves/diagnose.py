@@ -9,7 +9,7 @@
     ... modes RUN_DIR [RUN_DIR ...]   # free waves travelling each way (free_wave_rel, counter_wave_rel)
     ... profile dx=0.5 developed=true periods=4 [alpha=...]   # the drift of every label row
     ... profile ... hold=1         # the water's mean u held at the theory's (no floor-fed current)
-    ... profile ... nudge=1        # the water's velocities relaxed to the theory's for the first period
+    ... profile ... nudge=1 [fade=F]   # the water's velocities relaxed to the theory's at the start
     ... orbit dx=0.5 developed=true periods=5 [from=1]   # first-harmonic orbit of every label row
 
 ``profile`` follows every water particle and prints, per label depth, the mean drift over
@@ -50,7 +50,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from cases.scenes import get  # noqa: E402
-from cases.scenes.stokes import free_waves, gauge_eta, unwrap_periodic, zero_upcrossing_waves  # noqa: E402
+from cases.scenes.stokes import (eos_hydrostatic_pressure, free_waves, gauge_eta,  # noqa: E402
+                                  unwrap_periodic, zero_upcrossing_waves)
+from fluid import eos as eos_mod  # noqa: E402
 from fluid.particles import Kind  # noqa: E402
 
 
@@ -88,20 +90,38 @@ def hold_transport(model, cfg, tau_periods=0.25):
     S.add_force_hook(hook)
 
 
-def nudge_start(model, t_nudge_periods, tau_periods=0.05):
+def nudge_start(model, t_nudge_periods, tau_periods=0.05, fade_periods=0.0, snap=False):
     """Force hook: over the first ``t_nudge_periods`` every water particle's velocity is relaxed
     to its label's Lagrangian velocity in the theory, over tau (full strength for the first
-    half, fading linearly to zero by the end): the SPH state settles on the wave before it is
-    let go (positions follow the velocities; density from the continuity equation)."""
+    half, then fading linearly to zero by the end; with ``fade_periods`` > 0 full strength for
+    one period, then falling e-fold every fade_periods until t_nudge_periods): the SPH state
+    settles on the wave before it is let go (positions follow the velocities; density from
+    the continuity equation). The water is held while g/tau >> sigma, so a linear fade lets
+    it go within its last tau sigma (a third, with tau = T/20); the e-fold fade lets go
+    gradually. ``snap``: at the release every water particle is put back on its label's
+    theory position and velocity (what the nudge has let the positions drift from)."""
     S, P, w = model.solver, model.solver.P, model.wave
     T = w.T
     t_n, tau = t_nudge_periods * T, tau_periods * T
     maker = model.maker
 
+    snapped = []
+
     def hook(solver):
         if solver.t >= t_n:
+            if snap and not snapped:  # once, at the release: back onto the theory's map
+                snapped.append(solver.t)
+                n = P.n_local
+                f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
+                X0 = np.ascontiguousarray(P.x0[f])
+                X, V = np.empty_like(X0), np.empty_like(X0)
+                maker.evaluate(solver.t, X0, X, V)
+                P.x[f], P.v[f] = X, V
             return
-        g = 1.0 if solver.t < 0.5 * t_n else 2.0 * (1.0 - solver.t / t_n)
+        if fade_periods > 0:
+            g = 1.0 if solver.t < T else math.exp(-(solver.t - T) / (fade_periods * T))
+        else:
+            g = 1.0 if solver.t < 0.5 * t_n else 2.0 * (1.0 - solver.t / t_n)
         n = P.n_local
         f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
         X0 = np.ascontiguousarray(P.x0[f])
@@ -109,6 +129,47 @@ def nudge_start(model, t_nudge_periods, tau_periods=0.05):
         maker.evaluate(solver.t, X0, X, V)
         P.a[f] += (g / tau) * (V - P.v[f])
     S.add_force_hook(hook)
+
+
+def wall_theory_density(model):
+    """Force hook: every wall row's density set to the EOS density of the theory's pressure at
+    its position (the solver's still-water column plus the wave's dynamic pressure) after each
+    momentum stage, instead of the density its continuity equation carries: the floor keeps
+    no memory of how the run started."""
+    S, P, w = model.solver, model.solver.P, model.wave
+    fc = S.cfg
+    eos_id = eos_mod.EOS[fc.eos]
+
+    def hook(solver):
+        n = P.n_local
+        wl = np.nonzero(P.kind[:n] != Kind.FLUID)[0]
+        x = P.x[wl]
+        p = eos_hydrostatic_pressure(-x[:, 1], fc) + w.dynamic_pressure(x[:, 0], x[:, 1], solver.t)
+        P.rho[wl] = eos_mod.density(p + fc.p0, eos_id, fc.rho0, fc.c0, fc.gamma, fc.p0)
+    S.add_force_hook(hook)
+
+
+def restart_developed(model, cfg, t0):
+    """Every row (water and walls) put on the developed wave of time t0 (positions, velocities,
+    density from the theory's pressure, as fluid.wavemaker.developed_start does at t = 0), the
+    solver's clock set to t0 and its rates recomputed: the same start at another moment, with
+    the labels' drift U_s(z0) t0 in the lattice."""
+    S, P, w = model.solver, model.solver.P, model.wave
+    fc = S.cfg
+    eos_id = eos_mod.EOS[fc.eos]
+    n = P.n_local
+    X0 = np.ascontiguousarray(P.x0[:n])
+    X, V = np.empty_like(X0), np.empty_like(X0)
+    model.maker.evaluate(t0, X0, X, V)
+    p = eos_hydrostatic_pressure(-X[:, 1], fc) + w.dynamic_pressure(X[:, 0], X[:, 1], t0)
+    P.x[:n], P.v[:n] = X, V
+    P.rho[:n] = eos_mod.density(p + fc.p0, eos_id, fc.rho0, fc.c0, fc.gamma, fc.p0)
+    S.t = t0
+    S._rebuild()
+    S.walls.move(P, S.t)
+    S._continuity()
+    S._momentum()
+    S.dt = S._next_dt()
 
 
 def surface(periods=3.0, relax=False, linear=False, **vals):
@@ -201,7 +262,8 @@ def free(periods=3.0, **vals):
     return rec
 
 
-def track(periods=4.0, hold=False, euler_start=False, nudge=0.0, **vals):
+def track(periods=4.0, hold=False, euler_start=False, nudge=0.0, fade=0.0, wall_rho=False,
+          snap=False, t_start=0.0, **vals):
     """Run stokes-73.5 (settings ``vals``) for ``periods`` and sample every water particle 50
     times a period: (t, X, Y, rows, z0, lab, model, cfg), X unwrapped across the periodic box,
     columns in the order of ``lab`` (labels) and ``rows`` (label row, 0 at the floor)."""
@@ -212,8 +274,12 @@ def track(periods=4.0, hold=False, euler_start=False, nudge=0.0, **vals):
     if hold:
         hold_transport(m, cfg)
     if nudge:
-        nudge_start(m, nudge)
+        nudge_start(m, nudge, fade_periods=fade, snap=snap)
+    if wall_rho:
+        wall_theory_density(m)
     S, P, w = m.solver, m.solver.P, m.wave
+    if t_start:  # the developed start at t_start periods instead of 0 (the clock starts there)
+        restart_developed(m, cfg, t_start * w.T)
     if euler_start:  # the fluid's start velocities from the Eulerian field at its positions
         f = np.nonzero(P.kind[: P.n_local] == Kind.FLUID)[0]
         P.v[f, 0], P.v[f, 1] = w.velocity(P.x[f, 0], P.x[f, 1], 0.0)
@@ -224,7 +290,7 @@ def track(periods=4.0, hold=False, euler_start=False, nudge=0.0, **vals):
     rows = np.round((lab[:, 1] + d) / dx - 0.5).astype(np.int64)
     nr = rows.max() + 1
     z0 = -d + (np.arange(nr) + 0.5) * dx
-    ts, xs, ys, tn, t0 = [], [], [], 0.0, time.time()
+    ts, xs, ys, tn, t0 = [], [], [], S.t, time.time()
     while S.t < periods * T - 1e-9:
         if S.t >= tn - 1e-12:
             nn = P.n_local
@@ -242,8 +308,8 @@ def track(periods=4.0, hold=False, euler_start=False, nudge=0.0, **vals):
     return t, X, Y, rows, z0, lab, m, cfg
 
 
-def profile(periods=4.0, hold=False, euler_start=False, nudge=0.0, **vals):
-    t, X, Y, rows, z0, lab, m, cfg = track(periods, hold, euler_start, nudge, **vals)
+def profile(periods=4.0, hold=False, euler_start=False, nudge=0.0, fade=0.0, **vals):
+    t, X, Y, rows, z0, lab, m, cfg = track(periods, hold, euler_start, nudge, fade, **vals)
     S, w = m.solver, m.wave
     dx, T, k = cfg["dx"], w.T, w.k
     nr = rows.max() + 1
@@ -404,7 +470,7 @@ if __name__ == "__main__":
         if cmd == "profile":
             profile(per, hold=args.pop("hold", "0") == "1",
                     euler_start=args.pop("euler_start", "0") == "1",
-                    nudge=float(args.pop("nudge", 0)), **args)
+                    nudge=float(args.pop("nudge", 0)), fade=float(args.pop("fade", 0)), **args)
         elif cmd == "orbit":
             orbit(per, hold=args.pop("hold", "0") == "1", t_from=float(args.pop("from", 1)), **args)
         elif cmd == "surface":
