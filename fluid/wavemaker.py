@@ -228,12 +228,21 @@ def developed_start(P, wave: StokesWave, dim: int, density_of_p, rows=None, peri
     consistent); ``periodic`` wraps like the neighbour search.
 
     ``p_hydro(depth)``: the still-water gauge pressure at ``depth`` below the SWL [Pa]; the
-    start uses p = p_hydro(-z) + (wave.dynamic_pressure), so that with the hydrostatic
-    pressure of the solver's own EOS column (the one the masses were set from,
+    start uses p = p_hydro(-z) + (rho_b / wave.rho) (wave.dynamic_pressure), so that with the
+    hydrostatic pressure of the solver's own EOS column (the one the masses were set from,
     fluid.hydrostatic) a particle keeps its still-water density to O(ka)^2 and the column
     neither expands nor contracts at t = 0. Default rho g depth (incompressible): with the
     Tait EOS that is short of the EOS column by rho0 g d (g d / 2 c0^2) at depth d (0.9 kPa
     at the floor of stokes-73.5, c0 = 40 m/s; 40 kPa in a 37 m tank).
+
+    rho_b = (dp_hydro/d depth) / g is the column's density at the particle's depth: in a
+    barotropic fluid the linear pressure perturbation is -rho_b phi_t (Bernoulli with the
+    enthalpy, dh = dp/rho), and with it the dynamic pressure cancels the hydrostatic change
+    of a particle lifted by zeta to first order, as in the incompressible theory. With
+    wave.rho instead, a particle kept a first-order pressure error (rho_b/rho - 1) rho g zeta
+    (the column is (g d/c0^2) denser at depth d: 3.7 % at the floor of stokes-73.5), and the
+    first step's accelerations below the surface rows differed from the theory's by 5-6 %
+    (0.05-0.07 m/s^2 at 2-5 m depth, stokes-73.5 at dx 0.5; 0.008-0.011 m/s^2 with rho_b).
     """
     n = P.n_local
     rows = np.arange(n) if rows is None else np.asarray(rows)
@@ -251,7 +260,10 @@ def developed_start(P, wave: StokesWave, dim: int, density_of_p, rows=None, peri
     if p_hydro is None:
         p = wave.pressure(s, z, 0.0) - wave.p_atm
     else:
-        p = np.asarray(p_hydro(-z), dtype=float) + wave.dynamic_pressure(s, z, 0.0)
+        dd = 1e-3  # [m]: p_hydro is smooth; the central difference is good to ~1e-8
+        rho_b = (np.asarray(p_hydro(-z + dd), dtype=float)
+                 - np.asarray(p_hydro(-z - dd), dtype=float)) / (2.0 * dd * wave.g)
+        p = np.asarray(p_hydro(-z), dtype=float) + rho_b / wave.rho * wave.dynamic_pressure(s, z, 0.0)
     P.x[rows] = X
     P.v[rows] = V
     P.rho[rows] = density_of_p(p)

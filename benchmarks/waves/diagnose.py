@@ -9,7 +9,10 @@
     ... modes RUN_DIR [RUN_DIR ...]   # free waves travelling each way (free_wave_rel, counter_wave_rel)
     ... profile dx=0.5 developed=true periods=4 [alpha=...]   # the drift of every label row
     ... profile ... hold=1         # the water's mean u held at the theory's (no floor-fed current)
-    ... profile ... nudge=1 [fade=F]   # the water's velocities relaxed to the theory's at the start
+    ... cell dx=0.5 developed=true periods=5 [from=P] [start options]   # section 19's cell
+    ... accel dx=0.5 developed=true [start options]   # the first step's accelerations vs theory
+    start options (profile, orbit, cell, accel): hold=1 euler_start=1 nudge=PERIODS [fade=F]
+    [snap=1] wall_rho=1 t_start=PERIODS fixed_floor=1 settle=PERIODS phase=RAD
     ... orbit dx=0.5 developed=true periods=5 [from=1]   # first-harmonic orbit of every label row
 
 ``profile`` follows every water particle and prints, per label depth, the mean drift over
@@ -172,6 +175,55 @@ def restart_developed(model, cfg, t0):
     S.dt = S._next_dt()
 
 
+def settled_developed(model, cfg, t_settle_periods=1.0, damp_periods=0.03):
+    """The developed start from a settled still tank: every row back at its label at rest
+    (hydrostatic density), the floor held, the water run for ``t_settle_periods`` with its
+    velocities damped over ``damp_periods`` (the top rows, whose kernels reach past the surface,
+    settle by a fraction of a spacing); the settled positions become the water's labels, and
+    the developed wave is laid over them (each row's settled density plus the EOS density
+    change of the theory's pressure at its wave position against its still-water pressure)."""
+    from fluid.hydrostatic import initialise
+    S, P, w = model.solver, model.solver.P, model.wave
+    fc = S.cfg
+    eos_id = eos_mod.EOS[fc.eos]
+    dx, T = cfg["dx"], w.T
+    n = P.n_local
+    motions = dict(S.walls.motions)
+    S.walls.motions = {}
+    P.x[:n], P.v[:n] = P.x0[:n], 0.0
+    initialise(P, dx, fc.up, fc.g, eos_id, fc.rho0, fc.c0, fc.gamma, 2)
+    S.t = 0.0
+    S._rebuild()
+    S._continuity()
+    S._momentum()
+    S.dt = S._next_dt()
+    while S.t < t_settle_periods * T:
+        S.step()
+        P.v[: P.n_local] *= math.exp(-S.dt / (damp_periods * T))
+    n = P.n_local
+    f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
+    print(f"settled over {S.t:.2f} s ({S.steps} steps): max |v| {np.abs(P.v[:n]).max():.2e} m/s")
+    P.x0[f] = P.x[f]
+    rho_s = P.rho[:n].copy()
+    X0 = np.ascontiguousarray(P.x0[:n])
+    X, V = np.empty_like(X0), np.empty_like(X0)
+    model.maker.evaluate(0.0, X0, X, V)
+
+    def rho_of(p):
+        return eos_mod.density(p + fc.p0, eos_id, fc.rho0, fc.c0, fc.gamma, fc.p0)
+    p_wave = eos_hydrostatic_pressure(-X[:, 1], fc) + w.dynamic_pressure(X[:, 0], X[:, 1], 0.0)
+    p_still = eos_hydrostatic_pressure(-X0[:, 1], fc)
+    P.x[:n], P.v[:n] = X, V
+    P.rho[:n] = rho_s + rho_of(p_wave) - rho_of(p_still)
+    S.walls.motions = motions
+    S.t = 0.0
+    S._rebuild()
+    S.walls.move(P, S.t)
+    S._continuity()
+    S._momentum()
+    S.dt = S._next_dt()
+
+
 def surface(periods=3.0, relax=False, linear=False, **vals):
     sc = get("stokes-73.5")
     vals.setdefault("output_dt", "0")
@@ -262,15 +314,49 @@ def free(periods=3.0, **vals):
     return rec
 
 
-def track(periods=4.0, hold=False, euler_start=False, nudge=0.0, fade=0.0, wall_rho=False,
-          snap=False, t_start=0.0, **vals):
-    """Run stokes-73.5 (settings ``vals``) for ``periods`` and sample every water particle 50
-    times a period: (t, X, Y, rows, z0, lab, model, cfg), X unwrapped across the periodic box,
-    columns in the order of ``lab`` (labels) and ``rows`` (label row, 0 at the floor)."""
+#: start options of ``track`` (command line: name=value; the rest are the scene's settings)
+START_OPTIONS = {"hold": False, "euler_start": False, "nudge": 0.0, "fade": 0.0, "snap": False,
+                 "wall_rho": False, "t_start": 0.0, "fixed_floor": False, "settle": 0.0,
+                 "phase": 0.0}
+
+
+def start_options(args: dict) -> dict:
+    """Pop the start options out of the command line's name=value pairs (flags: 1 or 0)."""
+    out = {}
+    for key, default in START_OPTIONS.items():
+        if key in args:
+            v = args.pop(key)
+            out[key] = (v == "1") if isinstance(default, bool) else float(v)
+    return out
+
+
+def build(vals, phase=0.0):
+    """stokes-73.5 with the settings ``vals``; ``phase`` [rad] shifts the wave (its crest at
+    k x = -phase at t = 0) in the floor, the start and the theory alike."""
     sc = get("stokes-73.5")
+    vals = dict(vals)
     vals.setdefault("output_dt", "0")
     cfg = sc.resolve({k: str(v) for k, v in vals.items()})
-    m = sc.build(cfg)
+    if not phase:
+        return sc.build(cfg), cfg
+    cls = type(sc)
+    plain = cls.wave
+
+    def shifted(self, c):
+        w = plain(self, c)
+        w.phase = phase
+        return w
+    cls.wave = shifted
+    try:
+        return sc.build(cfg), cfg
+    finally:
+        cls.wave = plain
+
+
+def start(vals, hold=False, euler_start=False, nudge=0.0, fade=0.0, snap=False, wall_rho=False,
+          t_start=0.0, fixed_floor=False, settle=0.0, phase=0.0):
+    """The model with its start options (START_OPTIONS; each documented where it is applied)."""
+    m, cfg = build(vals, phase)
     if hold:
         hold_transport(m, cfg)
     if nudge:
@@ -278,11 +364,27 @@ def track(periods=4.0, hold=False, euler_start=False, nudge=0.0, fade=0.0, wall_
     if wall_rho:
         wall_theory_density(m)
     S, P, w = m.solver, m.solver.P, m.wave
+    if settle:  # the developed start laid over a still tank settled for ``settle`` periods
+        settled_developed(m, cfg, settle)
+    if fixed_floor:  # a free wave: the floor kept at its labels, as ``free`` does
+        wl = np.nonzero(P.kind[: P.n_local] != Kind.FLUID)[0]
+        S.walls.motions = {}
+        P.x[wl], P.v[wl] = P.x0[wl], 0.0
     if t_start:  # the developed start at t_start periods instead of 0 (the clock starts there)
         restart_developed(m, cfg, t_start * w.T)
     if euler_start:  # the fluid's start velocities from the Eulerian field at its positions
         f = np.nonzero(P.kind[: P.n_local] == Kind.FLUID)[0]
         P.v[f, 0], P.v[f, 1] = w.velocity(P.x[f, 0], P.x[f, 1], 0.0)
+    return m, cfg
+
+
+def track(periods=4.0, opts=None, **vals):
+    """Run stokes-73.5 (settings ``vals``, start options ``opts``) for ``periods`` and sample
+    every water particle 50 times a period: (t, X, Y, rows, z0, lab, model, cfg), X unwrapped
+    across the periodic box, columns in the order of ``lab`` (labels) and ``rows`` (label row,
+    0 at the floor)."""
+    m, cfg = start(vals, **(opts or {}))
+    S, P = m.solver, m.solver.P
     L, dx, d, T = cfg["L"], cfg["dx"], cfg["depth"], m.wave.T
     n = P.n_local
     fl = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
@@ -308,8 +410,8 @@ def track(periods=4.0, hold=False, euler_start=False, nudge=0.0, fade=0.0, wall_
     return t, X, Y, rows, z0, lab, m, cfg
 
 
-def profile(periods=4.0, hold=False, euler_start=False, nudge=0.0, fade=0.0, **vals):
-    t, X, Y, rows, z0, lab, m, cfg = track(periods, hold, euler_start, nudge, fade, **vals)
+def profile(periods=4.0, opts=None, **vals):
+    t, X, Y, rows, z0, lab, m, cfg = track(periods, opts, **vals)
     S, w = m.solver, m.wave
     dx, T, k = cfg["dx"], w.T, w.k
     nr = rows.max() + 1
@@ -344,7 +446,7 @@ def profile(periods=4.0, hold=False, euler_start=False, nudge=0.0, fade=0.0, **v
     return t, X, Y
 
 
-def orbit(periods=4.0, hold=False, t_from=1.0, **vals):
+def orbit(periods=4.0, opts=None, t_from=1.0, **vals):
     """Per label row, over periods [t_from, periods]: the first harmonic of each particle's
     vertical and horizontal motion (a least-squares fit of a line plus the first and second
     harmonics at the wave frequency, so the drift, the second harmonic and a slow trend do not
@@ -352,7 +454,7 @@ def orbit(periods=4.0, hold=False, t_from=1.0, **vals):
     against U_s(z0); and the row's mean height above its label against the theory's
     k a^2 e^{2 k z0} / 2. Unlike profile's peak-to-peak height, particle noise and the free
     wave's beat do not enter the amplitude."""
-    t, X, Y, rows, z0, lab, m, cfg = track(periods, hold, **vals)
+    t, X, Y, rows, z0, lab, m, cfg = track(periods, opts, **vals)
     w, dx, k = m.wave, cfg["dx"], m.wave.k
     sig = 2 * math.pi / w.T
     sel = (t >= t_from * w.T - 1e-9) & (t <= periods * w.T + 1e-9)
@@ -455,6 +557,62 @@ def modes(run_dir):
           f"(sigma_b {f['sigma_b']:.3f} sigma) {f['other']:.4f}; residual {f['residual']:.4f} a")
 
 
+def cell(periods=5.0, opts=None, w_from=0, **vals):
+    """The drift's first harmonic in k x0 of every other label row (the circulation cell of
+    section 19): each row's drift over two-period windows (mean x over the window's first and
+    last period) fitted with 1, cos k x0, sin k x0; amplitude [m/s] @ phase [degrees]."""
+    t, X, Y, rows, z0, lab, m, cfg = track(periods, opts, **vals)
+    w = m.wave
+    T, k = w.T, w.k
+    nr = rows.max() + 1
+    for p0 in range(int(w_from), int(periods) - 2):
+        a = (t >= p0 * T - 1e-9) & (t < (p0 + 1) * T - 1e-9)
+        b = (t >= (p0 + 2) * T - 1e-9) & (t < (p0 + 3) * T - 1e-9)
+        if not a.any() or not b.any():
+            continue
+        out = []
+        for r in range(nr - 1, -1, -2):
+            sel = rows == r
+            dr = (X[b][:, sel].mean(0) - X[a][:, sel].mean(0)) / (2 * T)
+            x0 = lab[sel, 0]
+            A = np.column_stack([np.ones_like(x0), np.cos(k * x0), np.sin(k * x0)])
+            c = np.linalg.lstsq(A, dr, rcond=None)[0]
+            out.append(f"{z0[r]:.2f}: {np.hypot(c[1], c[2]):.3f} @ {math.degrees(math.atan2(c[2], c[1])):.0f}")
+        print(f"periods {p0}-{p0 + 2}, drift harmonic [m/s] @ phase by z0: " + " | ".join(out))
+    print(f"U_s(0) = {float(w.stokes_drift(np.array([0.0]))[0]):.4f} m/s, a sigma = {w.a * w.sigma:.3f} m/s")
+
+
+def accel(opts=None, **vals):
+    """The first step's accelerations against the theory's: a - dV/dt of every water particle
+    at the start (V the label's theory velocity, dV/dt by a central difference), per label row
+    the mean and the first harmonic in k x0 of each component."""
+    m, cfg = start(vals, **(opts or {}))
+    S, P, w = m.solver, m.solver.P, m.wave
+    d, dx = cfg["depth"], cfg["dx"]
+    n = P.n_local
+    f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
+    X0 = np.ascontiguousarray(P.x0[f])
+    eps = 1e-4 * w.T
+    Xa, Va, Xb, Vb = (np.empty_like(X0) for _ in range(4))
+    m.maker.evaluate(S.t + eps, X0, Xa, Va)
+    m.maker.evaluate(S.t - eps, X0, Xb, Vb)
+    da = P.a[f] - (Va - Vb) / (2 * eps)
+    rows = np.round((X0[:, 1] + d) / dx - 0.5).astype(int)
+    nr = rows.max() + 1
+    print(f"t = {S.t:.3f} s: a - dV/dt [m/s^2] by label row; the theory's |dV/dt| at the top "
+          f"{w.a * w.sigma ** 2:.3f}")
+    for r in list(range(nr - 1, max(nr - 5, -1), -1)) + list(range(nr - 6, -1, -3)):
+        s_ = rows == r
+        x0 = X0[s_, 0]
+        A = np.column_stack([np.ones_like(x0), np.cos(w.k * x0), np.sin(w.k * x0)])
+        out = []
+        for comp in (0, 1):
+            c = np.linalg.lstsq(A, da[s_, comp], rcond=None)[0]
+            out.append(f"{'xz'[comp]}: mean {c[0]:+.3f}, harmonic {np.hypot(c[1], c[2]):.3f} @ "
+                       f"{math.degrees(math.atan2(c[2], c[1])):.0f}")
+        print(f"z0 {-d + (r + 0.5) * dx:6.2f}: " + " | ".join(out))
+
+
 if __name__ == "__main__":
     cmd = sys.argv[1]
     args = dict(a.split("=", 1) for a in sys.argv[2:] if "=" in a)
@@ -465,14 +623,16 @@ if __name__ == "__main__":
     elif cmd == "modes":
         for run_dir in sys.argv[2:]:
             modes(run_dir)
+    elif cmd == "accel":
+        accel(start_options(args), **args)
     else:
         per = float(args.pop("periods", 3))
         if cmd == "profile":
-            profile(per, hold=args.pop("hold", "0") == "1",
-                    euler_start=args.pop("euler_start", "0") == "1",
-                    nudge=float(args.pop("nudge", 0)), fade=float(args.pop("fade", 0)), **args)
+            profile(per, start_options(args), **args)
+        elif cmd == "cell":
+            cell(per, start_options(args), w_from=int(args.pop("from", 0)), **args)
         elif cmd == "orbit":
-            orbit(per, hold=args.pop("hold", "0") == "1", t_from=float(args.pop("from", 1)), **args)
+            orbit(per, start_options(args), t_from=float(args.pop("from", 1)), **args)
         elif cmd == "surface":
             surface(per, relax=args.pop("relax", "0") == "1", linear=args.pop("linear", "0") == "1", **args)
         else:

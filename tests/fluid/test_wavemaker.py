@@ -166,6 +166,32 @@ def test_developed_start_keeps_the_eos_column_density():
     assert expected > 4e-3 and np.allclose(short, expected, rtol=1e-3)
 
 
+def test_developed_start_pressure_follows_the_particle_to_first_order():
+    """In a barotropic column the linear pressure perturbation is -rho_b phi_t with the
+    column's own density rho_b(z): it cancels the hydrostatic change of a lifted particle, so
+    a particle's pressure differs from its label's still-water pressure only at O(ka)^2 (a
+    first harmonic in k x0 along a label row would be a first-order error; with wave.rho
+    instead of rho_b it is (rho_b/rho - 1) rho g zeta, 14 % at 24 m depth with c0 = 40 m/s)."""
+    from cases.scenes.stokes import eos_hydrostatic_pressure
+    cfg = FluidConfig(dim=2, dx=0.5, c0=40.0)
+    w = StokesWave(4.0, L=73.5, deep=True)
+    x0 = labels_2d(np.arange(0.25, 73.5, 0.5), np.arange(-23.75, 0.0, 0.5))
+    P = fluid_at(x0)
+    developed_start(P, w, 2, tait_density, periodic=[(0, 0.0, 73.5)],
+                    p_hydro=lambda depth: eos_hydrostatic_pressure(depth, cfg))
+    pr = np.empty(len(x0))
+    c = np.empty(len(x0))
+    eos.pressure(P.rho, pr, c, len(x0), eos.TAIT, 1000.0, 40.0, 7.0, 0.0, -1e30)
+    dp = pr - eos_hydrostatic_pressure(-x0[:, 1], cfg)
+    for z0 in (-23.75, -12.25, -4.25):
+        row = x0[:, 1] == z0
+        kx = w.k * x0[row, 0]
+        A = np.column_stack([np.ones_like(kx), np.cos(kx), np.sin(kx)])
+        coef = np.linalg.lstsq(A, dp[row], rcond=None)[0]
+        first = np.hypot(coef[1], coef[2]) / (1000.0 * 9.81 * w.a * np.exp(w.k * z0))
+        assert first < 0.005, (z0, first)
+
+
 def test_floor_follows_its_orbit_in_the_solver():
     """A small periodic tank: after some steps every floor particle sits where the maker says."""
     L, d, dx = 73.5 / 8, 1.5, 0.25  # a short wave so that the tank is small
