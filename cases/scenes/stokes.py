@@ -36,7 +36,10 @@ single particles, not reproducible beyond that level), benchmarks/waves/README.m
 8 and 11 (24-25 min per run on one core then, 16-20 min now); rerun in the eleventh session
 after an EOS change at round-off level: w_tracer_rms_rel 0.251 / 0.333, height_decay_rel 0.040 /
 -0.019 (section 16); twelfth session, with the 2D copies of the pair loops: 0.249 / 0.335,
-0.034 / -0.021 (section 17). The ramped height_decay_rel is the beat of the
+0.034 / -0.021 (section 17); fourteenth: 0.247 / 0.341, 0.038 / -0.019, and with the developed
+start's dynamic pressure at the column's density 0.326 / -0.018 (section 19: the developed
+start leaves a circulation cell of one wave length, 0.19 m/s at the top, which the ramp does
+not make, the cause of its larger tracer error). The ramped height_decay_rel is the beat of the
 free wave the ramp leaves (5.5-6.5 % of H, period about 3.1-3.6 T) over the 7-period window;
 with the beat fitted out the ramped waves grow 1-4 % per 10 periods like the developed ones
 (section 9, ``diagnose.py beat``). That free wave travels with the forced one (4.5-5 % of its
