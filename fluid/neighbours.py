@@ -29,6 +29,28 @@ FLUID = int(Kind.FLUID)
 
 
 @njit(cache=True)
+def _bounds(x, n):
+    """(lo, hi): the per-axis minimum and maximum of x[:n] (NaN where a coordinate is NaN, as
+    numpy's min/max; zeros for no rows). One pass: numpy's reduction along the rows of an
+    (n, 3) array took 3.5 ms per call at 10^5 rows (14 ms of a 39 ms 2D list build)."""
+    if n == 0:
+        return np.zeros(3), np.zeros(3)
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for i in range(n):
+        for a in range(3):
+            v = x[i, a]
+            if v < lo[a]:
+                lo[a] = v
+            if v > hi[a]:
+                hi[a] = v
+            if v != v:  # NaN: no later comparison replaces it
+                lo[a] = v
+                hi[a] = v
+    return lo, hi
+
+
+@njit(cache=True)
 def _cell_coords(x, n, lo, inv_cell, ncell):
     cid = np.empty(n, dtype=np.int64)
     for i in range(n):
@@ -288,8 +310,9 @@ class NeighbourSearch:
 
     # -- grid -----------------------------------------------------------------------------
     def _grid(self, x, n):
-        lo = x[:n].min(axis=0) - 1e-9
-        hi = x[:n].max(axis=0) + 1e-9
+        lo, hi = _bounds(x, n)
+        lo -= 1e-9
+        hi += 1e-9
         cell = 0.5 * self.rc  # half-width cells: 5^d cells of candidates instead of 3^d wider ones
         ncell = np.maximum(((hi - lo) / cell).astype(np.int64), 1)
         # bound the number of cells for very sparse scenes (a falling body far from the water)
