@@ -224,6 +224,43 @@ def settled_developed(model, cfg, t_settle_periods=1.0, damp_periods=0.03):
     S.dt = S._next_dt()
 
 
+def balance_start(model, iterations=30, kappa=0.5):
+    """The water's start pressures corrected so that its first accelerations follow the
+    theory's: ``iterations`` times, the pressure of every water particle of the top three
+    label rows is raised by -kappa rho h (a - dV/dt)_z (its density by that over c^2). A row
+    whose kernel reaches past the surface is pushed up by its own pressure (its neighbours lie
+    below it), so this cancels the surface rows' vertical errors; an interior row's own
+    pressure exerts no net force on it (there the iteration diverges). Prints the rms vertical
+    error before and after."""
+    S, P, w = model.solver, model.solver.P, model.wave
+    fc = S.cfg
+    eos_id = eos_mod.EOS[fc.eos]
+    n = P.n_local
+    f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
+    X0 = np.ascontiguousarray(P.x0[f])
+    eps = 1e-4 * w.T
+    Xa, Va, Xb, Vb = (np.empty_like(X0) for _ in range(4))
+    model.maker.evaluate(S.t + eps, X0, Xa, Va)
+    model.maker.evaluate(S.t - eps, X0, Xb, Vb)
+    a_th = (Va - Vb) / (2 * eps)
+    top = X0[:, 1] > -3.0 * fc.dx
+    for it in range(iterations + 1):
+        S._continuity()
+        S._momentum()
+        da = P.a[f, 1] - a_th[:, 1]
+        if it in (0, iterations):
+            print(f"balance {it}: rms (a - dV/dt)_z of the top 3 rows {np.sqrt(np.mean(da[top] ** 2)):.3f}, "
+                  f"the rest {np.sqrt(np.mean(da[~top] ** 2)):.4f} m/s^2")
+        if it == iterations:
+            break
+        p = np.empty(len(f))
+        c = np.empty(len(f))
+        rho = np.ascontiguousarray(P.rho[f])
+        eos_mod.pressure(rho, p, c, len(f), eos_id, fc.rho0, fc.c0, fc.gamma, fc.p0, -math.inf)
+        P.rho[f[top]] = (rho - kappa * rho * fc.h * da / (c * c))[top]
+    S.dt = S._next_dt()
+
+
 def surface(periods=3.0, relax=False, linear=False, **vals):
     sc = get("stokes-73.5")
     vals.setdefault("output_dt", "0")
@@ -317,7 +354,7 @@ def free(periods=3.0, **vals):
 #: start options of ``track`` (command line: name=value; the rest are the scene's settings)
 START_OPTIONS = {"hold": False, "euler_start": False, "nudge": 0.0, "fade": 0.0, "snap": False,
                  "wall_rho": False, "t_start": 0.0, "fixed_floor": False, "settle": 0.0,
-                 "phase": 0.0}
+                 "phase": 0.0, "balance": 0.0}
 
 
 def start_options(args: dict) -> dict:
@@ -354,7 +391,7 @@ def build(vals, phase=0.0):
 
 
 def start(vals, hold=False, euler_start=False, nudge=0.0, fade=0.0, snap=False, wall_rho=False,
-          t_start=0.0, fixed_floor=False, settle=0.0, phase=0.0):
+          t_start=0.0, fixed_floor=False, settle=0.0, phase=0.0, balance=0.0):
     """The model with its start options (START_OPTIONS; each documented where it is applied)."""
     m, cfg = build(vals, phase)
     if hold:
@@ -375,6 +412,8 @@ def start(vals, hold=False, euler_start=False, nudge=0.0, fade=0.0, snap=False, 
     if euler_start:  # the fluid's start velocities from the Eulerian field at its positions
         f = np.nonzero(P.kind[: P.n_local] == Kind.FLUID)[0]
         P.v[f, 0], P.v[f, 1] = w.velocity(P.x[f, 0], P.x[f, 1], 0.0)
+    if balance:  # the start's pressures corrected to the theory's first accelerations
+        balance_start(m, int(balance))
     return m, cfg
 
 
