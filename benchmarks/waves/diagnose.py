@@ -354,7 +354,12 @@ def free(periods=3.0, **vals):
 #: start options of ``track`` (command line: name=value; the rest are the scene's settings)
 START_OPTIONS = {"hold": False, "euler_start": False, "nudge": 0.0, "fade": 0.0, "snap": False,
                  "wall_rho": False, "t_start": 0.0, "fixed_floor": False, "settle": 0.0,
-                 "phase": 0.0, "balance": 0.0}
+                 "phase": 0.0, "balance": 0.0, "ellipse": 0.0, "ellipse_u": 0.0}
+
+
+def unwrap_near(x, ref, L):
+    """x shifted by whole periods L to lie within L/2 of ref."""
+    return ref + np.mod(x - ref + 0.5 * L, L) - 0.5 * L
 
 
 def start_options(args: dict) -> dict:
@@ -391,7 +396,8 @@ def build(vals, phase=0.0):
 
 
 def start(vals, hold=False, euler_start=False, nudge=0.0, fade=0.0, snap=False, wall_rho=False,
-          t_start=0.0, fixed_floor=False, settle=0.0, phase=0.0, balance=0.0):
+          t_start=0.0, fixed_floor=False, settle=0.0, phase=0.0, balance=0.0, ellipse=0.0,
+          ellipse_u=0.0):
     """The model with its start options (START_OPTIONS; each documented where it is applied)."""
     m, cfg = build(vals, phase)
     if hold:
@@ -412,6 +418,17 @@ def start(vals, hold=False, euler_start=False, nudge=0.0, fade=0.0, snap=False, 
     if euler_start:  # the fluid's start velocities from the Eulerian field at its positions
         f = np.nonzero(P.kind[: P.n_local] == Kind.FLUID)[0]
         P.v[f, 0], P.v[f, 1] = w.velocity(P.x[f, 0], P.x[f, 1], 0.0)
+    if ellipse or ellipse_u:  # the water's horizontal displacement (ellipse) and velocity
+        # (ellipse_u, default ellipse) at the start scaled
+        f = np.nonzero(P.kind[: P.n_local] == Kind.FLUID)[0]
+        ex = ellipse or 1.0
+        P.x[f, 0] = np.mod(P.x0[f, 0] + ex * (unwrap_near(P.x[f, 0], P.x0[f, 0], cfg["L"]) - P.x0[f, 0]),
+                           cfg["L"])
+        P.v[f, 0] *= ellipse_u or ex
+        S._rebuild()
+        S._continuity()
+        S._momentum()
+        S.dt = S._next_dt()
     if balance:  # the start's pressures corrected to the theory's first accelerations
         balance_start(m, int(balance))
     return m, cfg
