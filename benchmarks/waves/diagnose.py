@@ -224,6 +224,19 @@ def settled_developed(model, cfg, t_settle_periods=1.0, damp_periods=0.03):
     S.dt = S._next_dt()
 
 
+def theory_accelerations(model):
+    """(f, X0, dV/dt): the water rows, their labels, and their labels' theory accelerations at
+    the solver's time (a central difference of the wave maker's velocities)."""
+    S, P, w = model.solver, model.solver.P, model.wave
+    f = np.nonzero(P.kind[: P.n_local] == Kind.FLUID)[0]
+    X0 = np.ascontiguousarray(P.x0[f])
+    eps = 1e-4 * w.T
+    Xa, Va, Xb, Vb = (np.empty_like(X0) for _ in range(4))
+    model.maker.evaluate(S.t + eps, X0, Xa, Va)
+    model.maker.evaluate(S.t - eps, X0, Xb, Vb)
+    return f, X0, (Va - Vb) / (2 * eps)
+
+
 def balance_start(model, iterations=30, kappa=0.5):
     """The water's start pressures corrected so that its first accelerations follow the
     theory's: ``iterations`` times, the pressure of every water particle of the top three
@@ -232,17 +245,10 @@ def balance_start(model, iterations=30, kappa=0.5):
     below it), so this cancels the surface rows' vertical errors; an interior row's own
     pressure exerts no net force on it (there the iteration diverges). Prints the rms vertical
     error before and after."""
-    S, P, w = model.solver, model.solver.P, model.wave
+    S, P = model.solver, model.solver.P
     fc = S.cfg
     eos_id = eos_mod.EOS[fc.eos]
-    n = P.n_local
-    f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
-    X0 = np.ascontiguousarray(P.x0[f])
-    eps = 1e-4 * w.T
-    Xa, Va, Xb, Vb = (np.empty_like(X0) for _ in range(4))
-    model.maker.evaluate(S.t + eps, X0, Xa, Va)
-    model.maker.evaluate(S.t - eps, X0, Xb, Vb)
-    a_th = (Va - Vb) / (2 * eps)
+    f, X0, a_th = theory_accelerations(model)
     top = X0[:, 1] > -3.0 * fc.dx
     for it in range(iterations + 1):
         S._continuity()
@@ -645,14 +651,8 @@ def accel(opts=None, **vals):
     m, cfg = start(vals, **(opts or {}))
     S, P, w = m.solver, m.solver.P, m.wave
     d, dx = cfg["depth"], cfg["dx"]
-    n = P.n_local
-    f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
-    X0 = np.ascontiguousarray(P.x0[f])
-    eps = 1e-4 * w.T
-    Xa, Va, Xb, Vb = (np.empty_like(X0) for _ in range(4))
-    m.maker.evaluate(S.t + eps, X0, Xa, Va)
-    m.maker.evaluate(S.t - eps, X0, Xb, Vb)
-    da = P.a[f] - (Va - Vb) / (2 * eps)
+    f, X0, a_th = theory_accelerations(m)
+    da = P.a[f] - a_th
     rows = np.round((X0[:, 1] + d) / dx - 0.5).astype(int)
     nr = rows.max() + 1
     print(f"t = {S.t:.3f} s: a - dV/dt [m/s^2] by label row; the theory's |dV/dt| at the top "
