@@ -11,7 +11,8 @@
     ... profile ... hold=1         # the water's mean u held at the theory's (no floor-fed current)
     ... cell dx=0.5 developed=true periods=5 [from=P] [start options]   # section 19's cell
     ... accel dx=0.5 developed=true [start options]   # the first step's accelerations vs theory
-    start options (profile, orbit, cell, accel): hold=1 euler_start=1 nudge=PERIODS [fade=F]
+    ... unity dx=0.5 developed=true [start options]   # the start's partition of unity by row
+    start options (profile, orbit, cell, accel, unity): hold=1 euler_start=1 nudge=PERIODS [fade=F]
     [snap=1] wall_rho=1 t_start=PERIODS fixed_floor=1 settle=PERIODS phase=RAD
     ... orbit dx=0.5 developed=true periods=5 [from=1]   # first-harmonic orbit of every label row
 
@@ -669,6 +670,37 @@ def accel(opts=None, **vals):
         print(f"z0 {-d + (r + 0.5) * dx:6.2f}: " + " | ".join(out))
 
 
+def unity(opts=None, **vals):
+    """The start's partition of unity sum_j (m_j/rho_j) W_ij (walls included) of every water
+    particle, per label row: its mean less one and its first harmonic in k x0 (also against
+    k a e^{k z0}, the map's strain)."""
+    from fluid.kernels import w as kernel_w
+    m, cfg = start(vals, **(opts or {}))
+    S, P, wv = m.solver, m.solver.P, m.wave
+    n = P.n_local
+    st, nbr = S.search.nbr_start, S.search.nbr
+    rows_i = np.repeat(np.arange(n), np.diff(st[: n + 1]))
+    j = nbr[: len(rows_i)]
+    q = np.hypot(P.x[rows_i, 0] - P.x[j, 0], P.x[rows_i, 1] - P.x[j, 1]) / S.h
+    wij = np.array([kernel_w(S.kernel_id, float(v), S.s) if v < 2.0 else 0.0 for v in q])
+    pu = P.m[:n] / P.rho[:n] * kernel_w(S.kernel_id, 0.0, S.s)
+    np.add.at(pu, rows_i, P.m[j] / P.rho[j] * wij)
+    f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
+    X0 = P.x0[f]
+    d, dx = cfg["depth"], cfg["dx"]
+    rows = np.round((X0[:, 1] + d) / dx - 0.5).astype(int)
+    nr = rows.max() + 1
+    for r in list(range(nr - 1, max(nr - 5, -1), -1)) + list(range(nr - 6, -1, -3)):
+        s_ = rows == r
+        x0 = X0[s_, 0]
+        A = np.column_stack([np.ones_like(x0), np.cos(wv.k * x0), np.sin(wv.k * x0)])
+        c = np.linalg.lstsq(A, pu[f][s_] - 1.0, rcond=None)[0]
+        z0 = -d + (r + 0.5) * dx
+        amp = np.hypot(c[1], c[2])
+        print(f"z0 {z0:6.2f}: sum V W - 1: mean {c[0]:+.5f}, harmonic {amp:.5f} @ "
+              f"{math.degrees(math.atan2(c[2], c[1])):.0f} ({amp / (wv.k * wv.a * math.exp(wv.k * z0)):.3f} k a e^kz0)")
+
+
 if __name__ == "__main__":
     cmd = sys.argv[1]
     args = dict(a.split("=", 1) for a in sys.argv[2:] if "=" in a)
@@ -681,6 +713,8 @@ if __name__ == "__main__":
             modes(run_dir)
     elif cmd == "accel":
         accel(start_options(args), **args)
+    elif cmd == "unity":
+        unity(start_options(args), **args)
     else:
         per = float(args.pop("periods", 3))
         if cmd == "profile":
