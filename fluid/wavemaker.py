@@ -242,7 +242,7 @@ def developed_start(P, wave: StokesWave, dim: int, density_of_p, rows=None, peri
     wave.rho instead, a particle kept a first-order pressure error (rho_b/rho - 1) rho g zeta
     (the column is (g d/c0^2) denser at depth d: 3.7 % at the floor of stokes-73.5), and the
     first step's accelerations below the surface rows differed from the theory's by 5-6 %
-    (0.05-0.07 m/s^2 at 2-5 m depth, stokes-73.5 at dx 0.5; 0.008-0.011 m/s^2 with rho_b).
+    (0.05-0.07 m/s^2 at 2-5 m depth, stokes-73.5 at dx 0.5; 0.007-0.011 m/s^2 with rho_b).
     """
     n = P.n_local
     rows = np.arange(n) if rows is None else np.asarray(rows)
