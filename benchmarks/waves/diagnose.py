@@ -11,7 +11,7 @@
     ... profile ... hold=1         # the water's mean u held at the theory's (no floor-fed current)
     ... cell dx=0.5 developed=true periods=5 [from=P] [start options]   # section 19's cell
     ... accel dx=0.5 developed=true [start options]   # the first step's accelerations vs theory
-    ... unity dx=0.5 developed=true [start options]   # the start's partition of unity by row
+    ... unity dx=0.5 developed=true [t_run=PERIODS] [start options]   # partition of unity by row
     start options (profile, orbit, cell, accel, unity): hold=1 euler_start=1 nudge=PERIODS [fade=F]
     [snap=1] wall_rho=1 t_start=PERIODS fixed_floor=1 settle=PERIODS phase=RAD
     ... orbit dx=0.5 developed=true periods=5 [from=1]   # first-harmonic orbit of every label row
@@ -670,13 +670,18 @@ def accel(opts=None, **vals):
         print(f"z0 {-d + (r + 0.5) * dx:6.2f}: " + " | ".join(out))
 
 
-def unity(opts=None, **vals):
-    """The start's partition of unity sum_j (m_j/rho_j) W_ij (walls included) of every water
-    particle, per label row: its mean less one and its first harmonic in k x0 (also against
-    k a e^{k z0}, the map's strain)."""
+def unity(opts=None, t_run=0.0, **vals):
+    """The partition of unity sum_j (m_j/rho_j) W_ij (walls included) of every water particle,
+    per label row, at the start or after ``t_run`` periods: its mean less one and its first
+    harmonic in the wave's phase at the particle, k x - sigma t (at the start k x0 to first
+    order), also against k a e^{k z0}, the map's strain; phase 0 is under a crest."""
     from fluid.kernels import w as kernel_w
     m, cfg = start(vals, **(opts or {}))
     S, P, wv = m.solver, m.solver.P, m.wave
+    while S.t < t_run * wv.T - 1e-9:
+        S.step()
+    if t_run:
+        S._rebuild()
     n = P.n_local
     st, nbr = S.search.nbr_start, S.search.nbr
     rows_i = np.repeat(np.arange(n), np.diff(st[: n + 1]))
@@ -687,13 +692,14 @@ def unity(opts=None, **vals):
     np.add.at(pu, rows_i, P.m[j] / P.rho[j] * wij)
     f = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
     X0 = P.x0[f]
+    th = wv.theta(P.x[f, 0], S.t)
     d, dx = cfg["depth"], cfg["dx"]
     rows = np.round((X0[:, 1] + d) / dx - 0.5).astype(int)
     nr = rows.max() + 1
+    print(f"t = {S.t / wv.T:.2f} T")
     for r in list(range(nr - 1, max(nr - 5, -1), -1)) + list(range(nr - 6, -1, -3)):
         s_ = rows == r
-        x0 = X0[s_, 0]
-        A = np.column_stack([np.ones_like(x0), np.cos(wv.k * x0), np.sin(wv.k * x0)])
+        A = np.column_stack([np.ones(s_.sum()), np.cos(th[s_]), np.sin(th[s_])])
         c = np.linalg.lstsq(A, pu[f][s_] - 1.0, rcond=None)[0]
         z0 = -d + (r + 0.5) * dx
         amp = np.hypot(c[1], c[2])
@@ -714,7 +720,7 @@ if __name__ == "__main__":
     elif cmd == "accel":
         accel(start_options(args), **args)
     elif cmd == "unity":
-        unity(start_options(args), **args)
+        unity(start_options(args), t_run=float(args.pop("t_run", 0)), **args)
     else:
         per = float(args.pop("periods", 3))
         if cmd == "profile":
