@@ -136,3 +136,19 @@ def test_point_query():
 def test_bad_periodic_length():
     with pytest.raises(ValueError, match="shorter than twice"):
         NeighbourSearch(0.1, 0.02, periodic=[(0, 0.0, 0.2)])
+
+
+def test_grid_bounds_as_numpy_min_max():
+    """The list build's one-pass bounds (neighbours._bounds) are numpy's min/max of the rows,
+    NaN where a coordinate is NaN, and zeros for no rows."""
+    from fluid.neighbours import _bounds
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-3.0, 7.0, (500, 3))
+    lo, hi = _bounds(x, 300)
+    assert np.array_equal(lo, x[:300].min(axis=0)) and np.array_equal(hi, x[:300].max(axis=0))
+    x[10, 1] = np.nan  # before smaller and larger values of that column
+    lo, hi = _bounds(x, 300)
+    assert np.isnan(lo[1]) and np.isnan(hi[1])
+    assert np.array_equal(lo[[0, 2]], x[:300, [0, 2]].min(axis=0))
+    lo, hi = _bounds(x, 0)
+    assert np.array_equal(lo, np.zeros(3)) and np.array_equal(hi, np.zeros(3))
