@@ -50,11 +50,24 @@ def _is_root() -> bool:
 class Progress:
     """One progress line: step, t, dt, steps/s, ETA (carriage return on a terminal)."""
 
-    def __init__(self, t_end: float, every_s: float, stream=sys.stderr):
-        self.t_end, self.every, self.stream = t_end, every_s, stream
+    def __init__(self, t_end: float, every_s: float, stream=None):
+        self.t_end, self.every = t_end, every_s
+        self.stream = sys.stderr if stream is None else stream  # the one in use now (pytest swaps it)
         self.t0 = self.last = time.perf_counter()
         self.tty = hasattr(stream, "isatty") and stream.isatty()
         self.steps0 = None
+
+    def begin(self, name: str, sizes: dict, t: float, dt: float) -> None:
+        """The run's size before its first step: rows, ranks and the step count that the first
+        dt gives (dt changes as the run goes; a run of days shows as such before it starts)."""
+        if self.every <= 0:
+            return
+        counts = ", ".join(f"{n} {k}" for k, n in sizes.items() if k != "ranks" and n) or "no rows"
+        left = max(self.t_end - t, 0.0)
+        steps = f"about {left / dt:.3g} steps" if dt > 0 and math.isfinite(dt) else "steps unknown"
+        self.stream.write(f"{name}: {counts}, {sizes['ranks']} rank(s); t {t:.5g} -> {self.t_end:.5g} s "
+                          f"at dt {dt:.3e} s: {steps}\n")
+        self.stream.flush()
 
     def update(self, model, force: bool = False) -> None:
         if self.every <= 0:
@@ -145,6 +158,8 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     max_steps = cfg["max_steps"]
     eps = 1e-9 * max(t_end, 1e-30)
     progress = Progress(t_end, 0.0 if quiet or not root else cfg["progress_s"])
+    sizes = _sizes(model)  # collective over the ranks (counts are sums): every rank asks
+    progress.begin(scene.name, sizes, float(model.t), float(model.dt))
 
     def sample():
         for name, row in model.sample().items():
@@ -176,9 +191,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             "status": status,
             "message": message,
             "parameters": cfg,
-            "particles": int(getattr(model, "n_particles", 0)),
-            "elements": int(getattr(model, "n_elements", 0)),
-            "ranks": int(getattr(model, "ranks", 1)),
+            **_sizes(model),
             "canonical": _canonical(model),
             "steps": int(model.steps),
             "t": float(model.t),
@@ -268,6 +281,13 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
 
 
 RUN_CONTROL = tuple(p.name for p in RUN_PARAMS)
+
+
+def _sizes(model) -> dict:
+    """Particles, elements and ranks of a model (collective where the model is distributed)."""
+    return {"particles": int(getattr(model, "n_particles", 0)),
+            "elements": int(getattr(model, "n_elements", 0)),
+            "ranks": int(getattr(model, "ranks", 1))}
 
 
 def _load_restart(path: Path) -> dict:

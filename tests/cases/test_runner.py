@@ -171,3 +171,22 @@ def test_every_fluid_option_runs_from_the_command_line_settings(setting, tmp_pat
     assert s["status"] == "completed" and s["steps"] == 4
     for k, v in setting.items():
         assert s["parameters"][k] == v
+
+
+def test_progress_names_the_run_size_before_the_first_step(tmp_path, capsys):
+    """The first line on stderr gives rows, ranks and t_end / dt before any step is taken (a
+    run of days shows as such at once); the progress lines follow with step, t, dt and ETA."""
+    s = run(get("hydrostatic"), {"dx": 0.05, "t_end": 0.05, "output_dt": 0.0, "progress_s": 1e-9},
+            tmp_path)
+    lines = capsys.readouterr().err.strip().splitlines()
+    first = lines[0]
+    assert first.startswith(f"hydrostatic: {s['particles']} particles, 1 rank(s); t 0 -> 0.05 s")
+    dt0 = float(first.split("at dt ")[1].split(" s")[0])
+    steps = float(first.split("about ")[1].split(" steps")[0])
+    assert steps == pytest.approx(0.05 / dt0, rel=1e-2)
+    assert abs(steps - s["steps"]) <= 0.1 * s["steps"]  # the hydrostatic tank keeps its dt
+    assert len(lines) >= 2 and all("steps/s" in x and "ETA" in x for x in lines[1:])
+    assert f"step {s['steps']:8d}" in lines[-1]
+    run(get("hydrostatic"), {"dx": 0.05, "t_end": 0.05, "output_dt": 0.0, "progress_s": 0.0},
+        tmp_path / "q")
+    assert capsys.readouterr().err == ""  # progress_s 0: nothing at all
