@@ -14,7 +14,8 @@
     ... unity dx=0.5 developed=true [t_run=PERIODS] [start options]   # partition of unity by row
     start options (profile, orbit, cell, accel, unity): hold=1 euler_start=1 nudge=PERIODS [fade=F]
     [snap=1] wall_rho=1 t_start=PERIODS fixed_floor=1 settle=PERIODS phase=RAD
-    ... orbit dx=0.5 developed=true periods=5 [from=1]   # first-harmonic orbit of every label row
+    ... orbit dx=0.5 developed=true periods=5 [from=1] [along=1]   # first-harmonic orbit of every
+                                   # label row (along=1: its variation along the tank)
 
 ``profile`` follows every water particle and prints, per label depth, the mean drift over
 windows of two periods (mean x over the window's first and last period) against the Stokes
@@ -509,14 +510,22 @@ def profile(periods=4.0, opts=None, **vals):
     return t, X, Y
 
 
-def orbit(periods=4.0, opts=None, t_from=1.0, **vals):
+def orbit(periods=4.0, opts=None, t_from=1.0, along=False, **vals):
     """Per label row, over periods [t_from, periods]: the first harmonic of each particle's
     vertical and horizontal motion (a least-squares fit of a line plus the first and second
     harmonics at the wave frequency, so the drift, the second harmonic and a slow trend do not
     count), its amplitude against the theory's a e^{k z0}; the drift (the fitted line's slope)
     against U_s(z0); and the row's mean height above its label against the theory's
     k a^2 e^{2 k z0} / 2. Unlike profile's peak-to-peak height, particle noise and the free
-    wave's beat do not enter the amplitude."""
+    wave's beat do not enter the amplitude.
+
+    ``along``: for the top rows and a few below, how each quantity varies along the tank
+    instead: mean + first harmonic in k x0 (amplitude @ phase in degrees) of the horizontal
+    and vertical amplitudes, of the lag of the vertical motion behind the horizontal one (90
+    degrees in theory), of the drift the orbit itself carries (a_x a_y sin(lag), 1 in theory;
+    the product of amplitudes relative to the theory's) and of the drift / U_s(z0). A cell of
+    mean flow (section 19) moves the orbits' centres without changing their shape: the
+    drift's harmonic is then much larger than the orbit drift's."""
     t, X, Y, rows, z0, lab, m, cfg = track(periods, opts, **vals)
     w, dx, k = m.wave, cfg["dx"], m.wave.k
     sig = 2 * math.pi / w.T
@@ -528,6 +537,30 @@ def orbit(periods=4.0, opts=None, t_from=1.0, **vals):
     cx = np.linalg.lstsq(A, X[sel], rcond=None)[0]
     ay, ax = np.hypot(cy[2], cy[3]), np.hypot(cx[2], cx[3])
     Us = w.stokes_drift(z0)
+    if along:
+        print(f"periods {t_from:g}-{periods:g}: mean + first harmonic in k x0 [amplitude @ degrees]")
+        top = rows.max()
+        for r in (top, top - 1, top - 2, top - 4, top - 8):
+            if r < 0:
+                continue
+            s_ = rows == r
+            x0 = lab[s_, 0]
+            th = w.a * math.exp(k * z0[r])
+            turn = np.exp(-1j * k * x0)  # each label's own wave phase taken out
+            cxx = (cx[2][s_] + 1j * cx[3][s_]) * turn
+            cyy = (cy[2][s_] + 1j * cy[3][s_]) * turn
+            lag = -np.angle(cyy / cxx)
+            M = np.column_stack([np.ones_like(x0), np.cos(k * x0), np.sin(k * x0)])
+            out = []
+            for name, q in (("a_x", np.abs(cxx) / th), ("a_y", np.abs(cyy) / th),
+                            ("lag", np.degrees(lag)), ("orbit drift", np.abs(cxx) * np.abs(cyy)
+                                                         * np.sin(lag) / th ** 2),
+                            ("drift", cx[1][s_] / Us[r])):
+                c = np.linalg.lstsq(M, q, rcond=None)[0]
+                out.append(f"{name} {c[0]:.3f} + {np.hypot(c[1], c[2]):.3f} @ "
+                           f"{math.degrees(math.atan2(c[2], c[1])):.0f}")
+            print(f"z0 {z0[r]:6.2f}: " + " | ".join(out))
+        return
     print(f"periods {t_from:g}-{periods:g}: per label row, first-harmonic amplitude / (a e^(k z0)),"
           " drift / U_s(z0), mean height above the label [dx] (theory)")
     print("    z0   vertical  horizontal  product   drift   mean rise")
@@ -728,7 +761,8 @@ if __name__ == "__main__":
         elif cmd == "cell":
             cell(per, start_options(args), w_from=int(args.pop("from", 0)), **args)
         elif cmd == "orbit":
-            orbit(per, start_options(args), t_from=float(args.pop("from", 1)), **args)
+            orbit(per, start_options(args), t_from=float(args.pop("from", 1)),
+                  along=args.pop("along", "0") == "1", **args)
         elif cmd == "surface":
             surface(per, relax=args.pop("relax", "0") == "1", linear=args.pop("linear", "0") == "1", **args)
         else:
