@@ -13,7 +13,9 @@
     ... accel dx=0.5 developed=true [start options]   # the first step's accelerations vs theory
     ... unity dx=0.5 developed=true [t_run=PERIODS] [start options]   # partition of unity by row
     start options (profile, orbit, cell, accel, unity): hold=1 euler_start=1 nudge=PERIODS [fade=F]
-    [snap=1] wall_rho=1 t_start=PERIODS fixed_floor=1 settle=PERIODS phase=RAD
+    [snap=1] wall_rho=1 t_start=PERIODS fixed_floor=1 settle=PERIODS phase=RAD balance=N
+    ellipse=F [ellipse_u=G] ellipse_z=E   # the start's horizontal displacement (F), horizontal
+                                   # velocity (G) and vertical displacement (E) scaled
     ... orbit dx=0.5 developed=true periods=5 [from=1] [along=1]   # first-harmonic orbit of every
                                    # label row (along=1: its variation along the tank)
 
@@ -362,7 +364,8 @@ def free(periods=3.0, **vals):
 #: start options of ``track`` (command line: name=value; the rest are the scene's settings)
 START_OPTIONS = {"hold": False, "euler_start": False, "nudge": 0.0, "fade": 0.0, "snap": False,
                  "wall_rho": False, "t_start": 0.0, "fixed_floor": False, "settle": 0.0,
-                 "phase": 0.0, "balance": 0.0, "ellipse": 0.0, "ellipse_u": 0.0}
+                 "phase": 0.0, "balance": 0.0, "ellipse": 0.0, "ellipse_u": 0.0,
+                 "ellipse_z": 0.0}
 
 
 def unwrap_near(x, ref, L):
@@ -405,7 +408,7 @@ def build(vals, phase=0.0):
 
 def start(vals, hold=False, euler_start=False, nudge=0.0, fade=0.0, snap=False, wall_rho=False,
           t_start=0.0, fixed_floor=False, settle=0.0, phase=0.0, balance=0.0, ellipse=0.0,
-          ellipse_u=0.0):
+          ellipse_u=0.0, ellipse_z=0.0):
     """The model with its start options (START_OPTIONS; each documented where it is applied)."""
     m, cfg = build(vals, phase)
     if hold:
@@ -426,13 +429,15 @@ def start(vals, hold=False, euler_start=False, nudge=0.0, fade=0.0, snap=False, 
     if euler_start:  # the fluid's start velocities from the Eulerian field at its positions
         f = np.nonzero(P.kind[: P.n_local] == Kind.FLUID)[0]
         P.v[f, 0], P.v[f, 1] = w.velocity(P.x[f, 0], P.x[f, 1], 0.0)
-    if ellipse or ellipse_u:  # the water's horizontal displacement (ellipse) and velocity
-        # (ellipse_u, default ellipse) at the start scaled
+    if ellipse or ellipse_u or ellipse_z:  # the water's horizontal displacement (ellipse) and
+        # velocity (ellipse_u, default ellipse) and its vertical displacement (ellipse_z) at the
+        # start scaled
         f = np.nonzero(P.kind[: P.n_local] == Kind.FLUID)[0]
         ex = ellipse or 1.0
         P.x[f, 0] = np.mod(P.x0[f, 0] + ex * (unwrap_near(P.x[f, 0], P.x0[f, 0], cfg["L"]) - P.x0[f, 0]),
                            cfg["L"])
         P.v[f, 0] *= ellipse_u or ex
+        P.x[f, 1] = P.x0[f, 1] + (ellipse_z or 1.0) * (P.x[f, 1] - P.x0[f, 1])
         S._rebuild()
         S._continuity()
         S._momentum()
