@@ -1,17 +1,28 @@
 """Particle lattices for scenes: blocks of fluid and layered walls (numpy, set-up only)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
-def lattice(lo, hi, dx: float, dim: int) -> np.ndarray:
-    """Cell-centred square (cubic) lattice filling the box [lo, hi]; returns (n, 3)."""
+def lattice(lo, hi, dx: float, dim: int, fluid=None) -> np.ndarray:
+    """Cell-centred square (cubic) lattice filling the box [lo, hi]; returns (n, 3).
+
+    ``fluid``: the FluidConfig of the solver the rows are for. Their count is then checked
+    against this machine's memory before anything is allocated (fluid.solver.check_memory, the
+    solver's own check, which would come only after the lattice, the particle arrays and the
+    start were made: a spacing far too fine was killed by the system's out-of-memory killer
+    while making them, with no message)."""
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
+    counts = [int(round((hi[d] - lo[d]) / dx)) for d in range(dim)]
+    if fluid is not None:
+        from .solver import check_memory  # the solver imports nothing from here
+        check_memory(fluid, math.prod(counts))
     axes = []
     for d in range(dim):
-        n = int(round((hi[d] - lo[d]) / dx))
-        axes.append(lo[d] + dx * (np.arange(n) + 0.5))
+        axes.append(lo[d] + dx * (np.arange(counts[d]) + 0.5))
     grids = np.meshgrid(*axes, indexing="ij")
     pts = np.zeros((grids[0].size, 3))
     for d in range(dim):

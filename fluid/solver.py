@@ -48,7 +48,7 @@ def check_memory(cfg: "FluidConfig", n: int) -> None:
     need = memory_estimate(cfg, n)
     if need > total:
         raise MemoryError(
-            f"fluid: {n} particles at dx = {cfg.dx!r} m need about {need / 2**30:.1f} GiB, more than "
+            f"fluid: {n} particles at dx = {float(cfg.dx):.6g} m need about {need / 2**30:.1f} GiB, more than "
             f"this machine's {total / 2**30:.1f} GiB; allowed: about {int(n * total / need)} "
             f"particles here (a larger dx), or more ranks on more machines")
 

@@ -112,7 +112,7 @@ class CylinderDrop(Scene):
         W, H = round(cfg["W"] / dx) * dx, round(cfg["H"] / dx) * dx  # the lattice's own extent
         V = self.speed(cfg)
         fc = fluid_config(cfg, dim=2)
-        water = lattice((0, 0), (W, H), dx, 2)
+        water = lattice((0, 0), (W, H), dx, 2, fluid=fc)
         walls = box_walls((0, 0), (W, H + 1.2 * D), dx, 2, cfg["layers"])
         P = new_particles(water, walls)
         initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2)

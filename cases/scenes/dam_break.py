@@ -67,18 +67,20 @@ class DamBreak(Scene):
             raise ConfigError(f"parameter 'c0': value {cfg['c0']!r} m/s is below 5 x the front speed "
                               f"sqrt(2 g 2a) = {u:.3g} m/s; allowed: c0 >= {5 * u:.3g}")
 
-    def geometry(self, cfg):
+    def geometry(self, cfg, fluid=None):
+        """(water, walls, tank length); ``fluid``: the solver's FluidConfig, whose memory check
+        then comes before the lattice is made (fluid.geometry.lattice)."""
         a, dx, dim = cfg["a"], cfg["dx"], self.dim
         L = cfg["length"] * a
         width = cfg.get("width", 0.0) * a
         hi_w = (a, 2 * a, width) if dim == 3 else (a, 2 * a)
         hi_t = (L, 4 * a, width) if dim == 3 else (L, 4 * a)
         lo = (0.0,) * dim
-        return lattice(lo, hi_w, dx, dim), box_walls(lo, hi_t, dx, dim, cfg["layers"]), L
+        return lattice(lo, hi_w, dx, dim, fluid=fluid), box_walls(lo, hi_t, dx, dim, cfg["layers"]), L
 
     def build(self, cfg):
-        water, walls, L = self.geometry(cfg)
         fc = fluid_config(cfg, dim=self.dim)
+        water, walls, L = self.geometry(cfg, fc)
         P = new_particles(water, walls)
         initialise(P, cfg["dx"], fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, self.dim)
         m = cfg["layers"] * cfg["dx"] + 1e-9

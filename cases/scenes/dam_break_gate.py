@@ -86,7 +86,7 @@ class DamBreakGate(Scene):
         xg = A + 0.5 * tg                     # gate mid-line
         x_end = A + tg + cfg["tank"]
         top = 2.0 * Hw
-        water = lattice((0, 0), (A, Hw), dx, 2)
+        water = lattice((0, 0), (A, Hw), dx, 2, fluid=fc)
         walls = box_walls((0, 0), (x_end, top), dx, 2, cfg["layers"])
         # rigid wall above the gate: boundary particles over [A, A + layers dx] x [L_gate, top]
         nwx = max(cfg["layers"], int(round(tg / dx)))

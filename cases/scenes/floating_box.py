@@ -301,7 +301,7 @@ class FloatingBox(Scene):
         d0 = self.initial_draft(cfg)
         xb = 0.5 * (W - B)
         yb = H - d0
-        water = lattice((0, 0), (W, H), dx, 2)
+        water = lattice((0, 0), (W, H), dx, 2, fluid=fc)
         inside = (water[:, 0] > xb) & (water[:, 0] < xb + B) & (water[:, 1] > yb)
         water = water[~inside]
         walls = box_walls((0, 0), (W, H + Hb + 0.1), dx, 2, cfg["layers"])

@@ -54,7 +54,7 @@ class Hydrostatic(Scene):
     def build(self, cfg):
         dx, H, W = cfg["dx"], cfg["H"], cfg["W"]
         fc = fluid_config(cfg, dim=2)
-        water = lattice((0, 0), (W, H), dx, 2)
+        water = lattice((0, 0), (W, H), dx, 2, fluid=fc)
         walls = box_walls((0, 0), (W, 1.5 * H), dx, 2, cfg["layers"])
         P = new_particles(water, walls)
         initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2)

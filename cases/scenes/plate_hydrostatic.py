@@ -112,7 +112,7 @@ class PlateHydrostatic(Scene):
     def build(self, cfg):
         dx, L, Hw = cfg["dx"], cfg["L"], cfg["Hw"]
         fc = fluid_config(cfg, dim=2)
-        water = lattice((0, 0), (L, Hw), dx, 2)
+        water = lattice((0, 0), (L, Hw), dx, 2, fluid=fc)
         lay = cfg["layers"]
         faces = cfg["walls"] == "faces"
         walls = np.zeros((0, 3)) if faces else box_walls((0, -lay * dx), (L, 1.2 * Hw), dx, 2, lay,

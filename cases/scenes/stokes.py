@@ -285,7 +285,7 @@ class StokesScene(Scene):
         fc = fluid_config(cfg, dim=2)
         periodic = [(0, 0.0, L)]
         fc.periodic = periodic
-        water = lattice((0.0, -d), (L, 0.0), dx, 2)
+        water = lattice((0.0, -d), (L, 0.0), dx, 2, fluid=fc)
         faces = cfg["floor"] == "faces"
         floor = np.zeros((0, 3)) if faces else box_walls((0.0, -d), (L, 0.0), dx, 2, cfg["layers"],
                                                          sides=[(1, 0)])

@@ -52,7 +52,7 @@ from fluid import eos as eos_mod
 from fluid.gauges import Gauges, LevelGauge, PressureGauge
 from fluid.hydrostatic import initialise
 from fluid.kernels import KERNELS
-from fluid.solver import FluidSolver
+from fluid.solver import FluidSolver, check_memory
 
 from ..fluid_model import fluid_config, new_particles
 from ..scene import ConfigError, Param
@@ -141,6 +141,7 @@ class Stokes3D(StokesScene):
         periodic = [(0, 0.0, Lx), (1, 0.0, Ly)]
         fc.periodic = periodic
         layers = cfg["layers"]
+        check_memory(fc, n[0] * n[1] * n[2])  # before the lattice is made (fluid.geometry.lattice)
         water = _lattice_3d(n, sp, -d)
         floor = _lattice_3d((n[0], n[1], layers), sp, -d - layers * sp[2])
         P = new_particles(water, floor, wall_groups=np.zeros(len(floor), dtype=np.int16))

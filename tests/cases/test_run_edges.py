@@ -15,7 +15,7 @@ import pytest
 from cases.report import WARM_UP, report
 from cases.runner import run
 from cases.scene import ConfigError
-from cases.scenes import get
+from cases.scenes import get, registry
 from cases.scenes.hydrostatic import Hydrostatic
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -213,6 +213,27 @@ def test_a_new_run_removes_what_an_earlier_run_left_in_its_folder(saved, tmp_pat
     assert sorted(p.name for p in (out / "particles").iterdir()) == sorted(listed)
     assert len(listed) == 2 and len(listed) < len(old)  # first and last frame only
     assert (out / "notes.txt").read_text() == "mine"  # what no run wrote stays
+
+
+@pytest.mark.parametrize("name", sorted(n for n, sc in registry().items() if "dx" in sc.all_params()))
+def test_every_fluid_scene_refuses_a_spacing_too_fine_before_making_its_lattice(name, tmp_path):
+    """A thousandth of the default spacing (10^6 to 10^9 times the particles) stops with the
+    count and the memory it needs, before the lattice is made (fluid.geometry.lattice checks the
+    water's rows first): at most a few MiB allocated and no folder written. Before the check
+    moved there, stokes-73.5 at dx = 1 mm (441 million rows) was killed by the system's
+    out-of-memory killer while making its arrays, with no message."""
+    import tracemalloc
+    sc = registry()[name]
+    tracemalloc.start()
+    try:
+        with pytest.raises(ConfigError, match=rf"scene '{name}' with these parameters does not fit in memory: "
+                                              r"fluid: \d+ particles at dx = .* need about .* GiB, more than"):
+            run(sc, {"dx": sc.all_params()["dx"].default / 1000}, tmp_path / "o", quiet=True)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 64 * 2 ** 20
+    assert not (tmp_path / "o" / "config.json").exists()
 
 
 class TooBig(Hydrostatic):
