@@ -57,7 +57,7 @@ import numpy as np
 
 from .stokes import StokesError, StokesWave, lagrangian_fill
 
-__all__ = ["ramp", "quiet_ramp_time", "twin_ramp_times", "WaveMaker", "developed_start"]
+__all__ = ["ramp", "quiet_ramp_time", "twin_ramp_range", "twin_ramp_times", "WaveMaker", "developed_start"]
 
 
 def ramp(t: float, t_ramp: float, delay: float = 0.0) -> tuple[float, float, float]:
@@ -111,18 +111,29 @@ def _twin_ramp(t: float, w: float, tau: float) -> tuple[float, float, float]:
     return r, rdot, R2
 
 
-def twin_ramp_times(wave: StokesWave, tank_depth: float, total: float | None = None) -> tuple[float, float]:
-    """(t_ramp, tau) of the twin ramp: tau = pi/(sigma - sigma_d) [s], halves over
-    w = total - tau (default total = 2 T), at least T/4 and at most tau. d: tank depth [m]."""
+def twin_ramp_range(wave: StokesWave, tank_depth: float) -> tuple[float, float] | None:
+    """(shortest, longest) total time [s] of the twin ramp in a tank of depth d [m]: tau + T/4
+    (each half at least a quarter period) and 2 tau (no half longer than the delay tau =
+    pi/(sigma - sigma_d) between them); None when the layer has no detuned free wave (the
+    tank as deep as the theory's water), where any total is one half-cosine."""
     d = float(tank_depth)
     sigma_d = math.sqrt(wave.g * wave.k * math.tanh(wave.k * d))
     delta = wave.sigma - sigma_d
-    total = 2.0 * wave.T if total is None else float(total)
-    if delta <= 0.0:
-        return total, 0.0
+    if delta <= 1e-12 * wave.sigma:  # round-off of the theory's own depth is not a detuning
+        return None
     tau = math.pi / delta
-    w = min(max(total - tau, 0.25 * wave.T), tau)
-    return tau + w, tau
+    return tau + 0.25 * wave.T, 2.0 * tau
+
+
+def twin_ramp_times(wave: StokesWave, tank_depth: float, total: float | None = None) -> tuple[float, float]:
+    """(t_ramp, tau) of the twin ramp: tau = pi/(sigma - sigma_d) [s], halves over
+    w = t_ramp - tau; t_ramp is ``total`` (default 2 T) brought into :func:`twin_ramp_range`
+    (the scenes refuse a total outside it). d: tank depth [m]."""
+    total = 2.0 * wave.T if total is None else float(total)
+    rng = twin_ramp_range(wave, tank_depth)
+    if rng is None:
+        return total, 0.0
+    return min(max(total, rng[0]), rng[1]), 0.5 * rng[1]
 
 
 def quiet_ramp_time(wave: StokesWave, tank_depth: float) -> float:

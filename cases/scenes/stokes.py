@@ -74,7 +74,10 @@ w_tracer_rms_euler_rel 0.119 / 0.135 (section 16).
 Starts: ``developed = false`` ramps the floor over ``ramp_periods`` (default 2, as the paper).
 By default (``twin_ramp = true``) the ramp is two half-amplitude half-cosine ramps
 pi/(sigma - sigma_d) = 1.55 T apart (0.45 T each), whose free waves of the layer cancel to leading
-order. ``twin_ramp = false`` is one half-cosine over ramp_periods: at k d = 0.513 it leaves a
+order; each half lasts T/4 to tau, so ramp_periods must lie in 1.80-3.10 here (a value outside
+what the tank allows is refused, not stretched: fluid.wavemaker.twin_ramp_range; a tank of 24 m
+under the 73.5 m wave needs 16.6-32.7 T), and 0 (a floor started at full speed) is refused
+too. ``twin_ramp = false`` is one half-cosine over ramp_periods: at k d = 0.513 it leaves a
 free wave of the layer (0.68 of the forced one) that beats against the forced one (period
 2 pi/(sigma - sigma_d), 3.2 T; fluid/wavemaker.py): crests up to 4.7 m instead of 2.2 m,
 height_error_rel 0.33 at dx 0.5 (benchmarks/waves/README.md). ``quiet_ramp = true`` ramps over
@@ -126,7 +129,7 @@ from fluid.kernels import KERNELS
 from fluid.mean_current import MeanCurrentHold
 from fluid.solver import FluidSolver
 from fluid.stokes import StokesError, StokesWave
-from fluid.wavemaker import WaveMaker, developed_start, quiet_ramp_time, twin_ramp_times
+from fluid.wavemaker import WaveMaker, developed_start, quiet_ramp_time, twin_ramp_range, twin_ramp_times
 from structure import BeamSection, Material, Structure, StructureMesh
 
 from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
@@ -173,8 +176,9 @@ class StokesScene(Scene):
                   "the linear one (2.6 % higher waves, fluid/wavemaker.py)"),
             Param("water_depth", 0.0, "water depth of the finite-depth theory [m]; 0: the tank "
                   "depth (only with deep = false)", lo=0.0),
-            Param("ramp_periods", 2.0, "ramp time of the floor motion [wave periods]; ignored "
-                  "with developed", lo=0.0, hi=10.0),
+            Param("ramp_periods", 2.0, "ramp time of the floor motion [wave periods], > 0; with "
+                  "twin_ramp within what its halves can make (1.80-3.10 here; the tank sets it); "
+                  "ignored with developed or quiet_ramp", lo=0.0, hi=10.0),
             Param("quiet_ramp", False, "ramp over 3 pi/(sigma - sigma_d) instead (about 4.8 T "
                   "here): leaves no free wave of the layer (fluid/wavemaker.py)"),
             Param("twin_ramp", True, "two half-amplitude ramps pi/(sigma - sigma_d) apart, "
@@ -234,6 +238,7 @@ class StokesScene(Scene):
         if cfg["L"] / dx < 16:
             raise ConfigError(f"parameter 'dx': value {dx!r}; allowed: dx <= L/16 = {cfg['L'] / 16!r}")
         wave = self.wave(cfg)
+        self._check_ramp(cfg, wave)
         if cfg["floor"] == "faces":
             # the face chain spans [-L, 2L] and drifts with the floor's Stokes drift; the water
             # in [0, L) must stay over it (a chain cannot wrap round the periodic box)
@@ -245,6 +250,26 @@ class StokesScene(Scene):
                                   f"drift {drift * cfg['t_end']:.4g} m; allowed with floor = faces: "
                                   f"t_end <= {room / drift:.6g} s (the face chain reaches one wave length past "
                                   f"the periodic box)")
+
+    def _check_ramp(self, cfg, wave) -> None:
+        """The ramp the settings ask for is the one that runs: no zero ramp (the floor would start
+        at full speed under water at rest), and a twin ramp only within the totals it can make
+        in this tank (fluid.wavemaker.twin_ramp_range; it would stretch or cut the time silently)."""
+        if cfg["developed"] or cfg["quiet_ramp"]:
+            return  # ramp_periods is not used
+        rp, T = cfg["ramp_periods"], wave.T
+        if rp <= 0.0:
+            raise ConfigError(f"parameter 'ramp_periods': value {rp!r} starts the floor at full orbit speed "
+                              f"under water at rest (an impulse that throws water through the floor); "
+                              f"allowed: ramp_periods > 0, or developed = true to start the water on the wave")
+        rng = twin_ramp_range(wave, cfg["depth"]) if cfg["twin_ramp"] else None
+        if rng is not None and not rng[0] / T - 1e-9 <= rp <= rng[1] / T + 1e-9:
+            raise ConfigError(
+                f"parameter 'ramp_periods': value {rp!r} is not a twin ramp of this tank (depth "
+                f"{cfg['depth']!r} m, k d = {wave.k * cfg['depth']:.3g}): its two halves are tau = "
+                f"pi/(sigma - sigma_d) = {0.5 * rng[1] / T:.4g} T apart and each lasts from T/4 to tau; "
+                f"allowed with twin_ramp = true: {rng[0] / T:.4g} <= ramp_periods <= {rng[1] / T:.4g}, "
+                f"or twin_ramp = false (one half-cosine of any length), or quiet_ramp = true")
 
     def t_ramp(self, cfg, wave) -> float:
         return self.ramp_times(cfg, wave)[0]

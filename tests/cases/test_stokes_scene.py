@@ -30,12 +30,38 @@ def test_scene_numbers_from_cases_md():
     ({"dx": 2.5}, ["dx", "coarse"]),
     ({"deep": False}, ["secondary-crest"]),
     ({"deep": False, "H": 0.5, "water_depth": 5.0}, ["tank depth = 6 m is deeper", "h = 5 m"]),
+    ({"ramp_periods": 0.0}, ["'ramp_periods'", "value 0.0", "full orbit speed", "developed = true"]),
+    ({"ramp_periods": 0.5}, ["'ramp_periods'", "value 0.5", "1.549 T apart",
+                             "1.799 <= ramp_periods <= 3.099", "twin_ramp = false"]),
+    ({"ramp_periods": 3.2}, ["'ramp_periods'", "1.799 <= ramp_periods <= 3.099"]),
+    ({"depth": 24.0}, ["'ramp_periods'", "value 2.0", "k d = 2.05", "16.62 <= ramp_periods"]),
 ])
 def test_bad_parameters_refused(values, words):
     with pytest.raises(ConfigError) as e:
         get("stokes-73.5").resolve(values)
     for w in words:
         assert w in str(e.value)
+
+
+def test_the_ramp_asked_for_is_the_ramp_that_runs():
+    """A twin ramp runs the total it is given anywhere in fluid.wavemaker.twin_ramp_range, tau
+    + T/4 to 2 tau (outside, the scene refuses it: above); settings that do not use
+    ramp_periods do not check it."""
+    from fluid.wavemaker import twin_ramp_range, twin_ramp_times
+    sc = get("stokes-73.5")
+    w = sc.wave(sc.resolve())
+    lo, hi = twin_ramp_range(w, 6.0)
+    tau = twin_ramp_times(w, 6.0)[1]
+    assert (lo, hi) == (pytest.approx(tau + 0.25 * w.T, rel=1e-12), pytest.approx(2 * tau, rel=1e-12))
+    for rp in (lo / w.T, 2.0, 2.5, hi / w.T):
+        cfg = sc.resolve({"ramp_periods": rp})
+        assert sc.ramp_times(cfg, w) == (pytest.approx(rp * w.T, rel=1e-12), pytest.approx(tau, rel=1e-12))
+    assert sc.ramp_times(sc.resolve({"ramp_periods": 0.5, "twin_ramp": False}), w) == (
+        pytest.approx(0.5 * w.T, rel=1e-12), 0.0)
+    sc.resolve({"ramp_periods": 0.0, "developed": True})
+    sc.resolve({"ramp_periods": 0.0, "quiet_ramp": True})
+    sc.resolve({"depth": 24.0, "developed": True})
+    assert twin_ramp_range(StokesWave(0.5, L=73.5, depth=6.0), 6.0) is None  # the theory's own depth
 
 
 def test_wave_analysis_on_the_analytic_signal():
