@@ -9,7 +9,9 @@ Gauges are points, not particles: they exert no force and take no part in the SP
 * Level gauge from a base point along a unit direction: the fill
       f(s) = sum_j V_j W(x(s) - x_j, h),  x(s) = base + s * direction,
   over fluid rows is ~1 inside the liquid and 1/2 at a free surface; the gauge reports the
-  largest s where f crosses 1/2, found by sampling then bisection.
+  largest s where f crosses 1/2: f sampled every h/4 along the line, the last crossing's
+  interval split into 16 three times over (each split one vectorised evaluation; the interval
+  shrinks to h/4 / 4096), then f interpolated linearly in the last sub-interval.
 """
 from __future__ import annotations
 
@@ -26,6 +28,7 @@ from .particles import Kind
 
 FLUID = int(Kind.FLUID)
 GAUGE = int(Kind.GAUGE)
+LEVEL_SPLITS, LEVEL_PARTS = 3, 16  # a level gauge's crossing interval split 3 times in 16
 
 
 @njit(cache=True)
@@ -174,22 +177,26 @@ class Gauges:
         return out
 
     def level_of(self, g: LevelGauge, fill) -> float:
-        """Largest s on the gauge's line where fill(points) crosses 1/2 (sampling, bisection)."""
+        """Largest s on the gauge's line where fill(points) crosses 1/2 (module docstring).
+
+        Each call of ``fill`` is one neighbour query and one kernel sum (a collective under
+        MPI), so the search makes few calls with many points: 4 here, against 31 of a
+        bisection to the same interval, which cost a third of stokes-73.5's run at dx 0.5."""
         d = np.asarray(g.direction, dtype=float)
         d = d / np.linalg.norm(d)
         base = np.asarray(g.base, dtype=float)
         ns = max(int(g.length / (0.25 * self.h)) + 1, 2)
         s = np.linspace(0.0, g.length, ns)
         f = fill(base + s[:, None] * d)
-        above = np.nonzero((f[:-1] >= 0.5) & (f[1:] < 0.5))[0]
-        if len(above) == 0:
-            return float("nan") if f.max() < 0.5 else float(g.length)
-        k = above[-1]
-        a, b = s[k], s[k + 1]
-        for _ in range(30):  # bisection on f(s) = 1/2
-            mid = 0.5 * (a + b)
-            if fill((base + mid * d)[None, :])[0] >= 0.5:
-                a = mid
-            else:
-                b = mid
-        return float(0.5 * (a + b))
+        for split in range(LEVEL_SPLITS + 1):
+            cross = np.nonzero((f[:-1] >= 0.5) & (f[1:] < 0.5))[0]
+            if len(cross) == 0:  # only on the first line: a split interval keeps its crossing
+                return float("nan") if f.max() < 0.5 else float(g.length)
+            k = cross[-1]
+            if split == LEVEL_SPLITS:
+                fa, fb = f[k], f[k + 1]
+                return float(s[k] + (fa - 0.5) / (fa - fb) * (s[k + 1] - s[k]))
+            fa, fb = f[k], f[k + 1]
+            s = np.linspace(s[k], s[k + 1], LEVEL_PARTS + 1)
+            f = fill(base + s[:, None] * d)
+            f[0], f[-1] = fa, fb  # the ends as found: the crossing stays inside

@@ -1,4 +1,6 @@
 """Gauges on a block of still water: level at the surface, pressure rho g depth."""
+import math
+
 import numpy as np
 import pytest
 
@@ -153,3 +155,29 @@ def test_a_path_leaving_the_reals_is_refused_when_sampled():
     S = FluidSolver(cfg, P, gauges=g)
     with pytest.raises(ValueError, match="'p'"):
         S.sample_gauges()
+
+
+def test_level_search_finds_the_last_crossing_in_four_calls():
+    """level_of on analytic fills along a vertical line: the crossing of 1/2 to 1e-9 m with
+    four calls of ``fill`` (one on the h/4 grid, three splits of the crossing's interval), the
+    largest of two crossings, NaN for a dry line and the gauge's length for a line under water.
+    A bisection to the same interval made 31 calls, each a neighbour query (a collective
+    under MPI)."""
+    g = Gauges(level=[LevelGauge("lv", (0.3, -1.0, 0.0), (0, 1, 0), 2.0)], h=0.05, dim=2)
+    gauge = g.level[0]
+    calls = []
+
+    def front(y0, width=0.03):
+        def fill(pts):
+            calls.append(len(pts))
+            return 0.5 * (1.0 - np.tanh((pts[:, 1] - y0) / width))
+        return fill
+
+    for y0 in (-0.731234, 0.0, 0.40001, 0.987):
+        calls.clear()
+        assert g.level_of(gauge, front(y0)) == pytest.approx(y0 + 1.0, abs=1e-9)
+        assert len(calls) == 4 and calls[0] == int(2.0 / (0.25 * 0.05)) + 1
+    two = lambda pts: np.maximum(front(-0.5)(pts), front(0.6)(pts) * (pts[:, 1] > 0.2))  # noqa: E731
+    assert g.level_of(gauge, two) == pytest.approx(1.6, abs=1e-9)
+    assert math.isnan(g.level_of(gauge, lambda pts: np.full(len(pts), 0.2)))
+    assert g.level_of(gauge, lambda pts: np.full(len(pts), 0.9)) == 2.0
