@@ -54,7 +54,7 @@ class Progress:
         self.t_end, self.every = t_end, every_s
         self.stream = sys.stderr if stream is None else stream  # the one in use now (pytest swaps it)
         self.t0 = self.last = time.perf_counter()
-        self.tty = hasattr(stream, "isatty") and stream.isatty()
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.steps0 = None
 
     def begin(self, name: str, sizes: dict, t: float, dt: float) -> None:

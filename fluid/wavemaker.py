@@ -57,7 +57,7 @@ import numpy as np
 
 from .stokes import StokesError, StokesWave, lagrangian_fill
 
-__all__ = ["ramp", "quiet_ramp_time", "twin_ramp_range", "twin_ramp_times", "WaveMaker", "developed_start"]
+__all__ = ["ramp", "layer_detuning", "quiet_ramp_time", "twin_ramp_range", "twin_ramp_times", "WaveMaker", "developed_start"]
 
 
 def ramp(t: float, t_ramp: float, delay: float = 0.0) -> tuple[float, float, float]:
@@ -111,15 +111,22 @@ def _twin_ramp(t: float, w: float, tau: float) -> tuple[float, float, float]:
     return r, rdot, R2
 
 
+def layer_detuning(wave: StokesWave, tank_depth: float) -> float:
+    """Delta = sigma - sigma_d [rad/s], sigma_d = sqrt(g k tanh(k d)): how far the free wave of
+    the layer over the moving floor (depth d [m]) lies from the forced wave (module docstring);
+    0 when the tank is as deep as the theory's water (round-off of that counts as 0)."""
+    sigma_d = math.sqrt(wave.g * wave.k * math.tanh(wave.k * float(tank_depth)))
+    delta = wave.sigma - sigma_d
+    return delta if delta > 1e-12 * wave.sigma else 0.0
+
+
 def twin_ramp_range(wave: StokesWave, tank_depth: float) -> tuple[float, float] | None:
     """(shortest, longest) total time [s] of the twin ramp in a tank of depth d [m]: tau + T/4
     (each half at least a quarter period) and 2 tau (no half longer than the delay tau =
     pi/(sigma - sigma_d) between them); None when the layer has no detuned free wave (the
     tank as deep as the theory's water), where any total is one half-cosine."""
-    d = float(tank_depth)
-    sigma_d = math.sqrt(wave.g * wave.k * math.tanh(wave.k * d))
-    delta = wave.sigma - sigma_d
-    if delta <= 1e-12 * wave.sigma:  # round-off of the theory's own depth is not a detuning
+    delta = layer_detuning(wave, tank_depth)
+    if delta == 0.0:
         return None
     tau = math.pi / delta
     return tau + 0.25 * wave.T, 2.0 * tau
@@ -139,10 +146,8 @@ def twin_ramp_times(wave: StokesWave, tank_depth: float, total: float | None = N
 def quiet_ramp_time(wave: StokesWave, tank_depth: float) -> float:
     """T_r = 3 pi / (sigma - sigma_d), sigma_d = sqrt(g k tanh(k d)) [s]: the shortest half-cosine
     ramp whose leading-order free wave vanishes (module docstring). d: tank depth [m]."""
-    d = float(tank_depth)
-    sigma_d = math.sqrt(wave.g * wave.k * math.tanh(wave.k * d))
-    delta = wave.sigma - sigma_d
-    if delta <= 0.0:  # the tank is as deep as the theory's water: no detuned free mode
+    delta = layer_detuning(wave, tank_depth)
+    if delta == 0.0:  # the tank is as deep as the theory's water: no detuned free mode
         return 2.0 * wave.T
     return 3.0 * math.pi / delta
 

@@ -61,6 +61,7 @@ from cases.scenes.stokes import (eos_hydrostatic_pressure, free_waves, gauge_eta
                                   unwrap_periodic, zero_upcrossing_waves)
 from fluid import eos as eos_mod  # noqa: E402
 from fluid.particles import Kind  # noqa: E402
+from fluid.wavemaker import layer_detuning  # noqa: E402
 
 
 def relax_drift(model, cfg, tau_periods=0.25):
@@ -612,7 +613,7 @@ def _finished_run(run_dir):
 
 def beat(run_dir):
     cfg, wave, (t0, t1), t, eta, metrics = _finished_run(run_dir)
-    T, H, d, k = wave.T, cfg["H"], cfg["depth"], wave.k
+    T, H, d = wave.T, cfg["H"], cfg["depth"]
     inw = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
     hh, tt = [], []
     for i in range(3):
@@ -632,8 +633,7 @@ def beat(run_dir):
         amp = math.hypot(c[2], c[3]) / H if period else 0.0
         return -c[1] * 10 * T / H, amp, float(np.std(hh - A @ c)) / H
 
-    sigma_d = math.sqrt(wave.g * k * math.tanh(k * d))
-    p_th = 2 * math.pi / (wave.sigma - sigma_d)
+    p_th = 2 * math.pi / layer_detuning(wave, d)
     scan = [(fit(pb * T), pb) for pb in np.linspace(2.0, 5.0, 61)]
     (dec_b, amp_b, res_b), pb = min(scan, key=lambda x: x[0][2])
     dec0, _, res0 = fit(0.0)

@@ -190,3 +190,29 @@ def test_progress_names_the_run_size_before_the_first_step(tmp_path, capsys):
     run(get("hydrostatic"), {"dx": 0.05, "t_end": 0.05, "output_dt": 0.0, "progress_s": 0.0},
         tmp_path / "q")
     assert capsys.readouterr().err == ""  # progress_s 0: nothing at all
+
+
+def test_progress_rewrites_one_line_on_a_terminal(monkeypatch):
+    """On a terminal the progress line is rewritten in place (carriage return, a newline at the
+    end); into a file or pipe every line ends with a newline. The stream is the stderr in use
+    when the run starts (what run() gives it)."""
+    import io
+    from types import SimpleNamespace
+    from cases.runner import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    model = SimpleNamespace(steps=0, t=0.0, dt=0.1)
+    for stream, tty in ((Terminal(), True), (io.StringIO(), False)):
+        monkeypatch.setattr(sys, "stderr", stream)
+        pr = Progress(1.0, 1e-12)
+        for k in range(1, 4):
+            model.steps, model.t = k, 0.1 * k
+            pr.update(model, force=True)
+        pr.done()
+        text = stream.getvalue()
+        assert text.count("steps/s") == 3
+        assert (text.startswith("\r") and text.count("\r") == 3 and text.endswith("\n")) if tty \
+            else ("\r" not in text and text.count("\n") == 3)
