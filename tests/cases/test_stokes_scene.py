@@ -1,5 +1,6 @@
 """Scenes stokes-294 and stokes-73.5 (cases/scenes/stokes.py): numbers, refusals, metric
-helpers on analytic signals, and one short coarse wave run."""
+helpers on analytic signals, short coarse wave runs, and a steep breaking wave that must stay
+bounded."""
 import math
 
 import numpy as np
@@ -9,6 +10,7 @@ from cases.runner import run
 from cases.scene import ConfigError
 from cases.scenes import get
 from cases.scenes.stokes import free_waves, mean_drift_speed, unwrap_periodic, zero_upcrossing_waves
+from fluid.particles import Kind
 from fluid.stokes import StokesWave
 
 
@@ -290,3 +292,43 @@ def test_hold_current_restarts_bit_for_bit(tmp_path):
         b = np.loadtxt(tmp_path / "cont" / name, delimiter=",", skiprows=1)
         tail = a[a[:, 0] >= b[0, 0]]
         assert tail.shape == b.shape and b.shape[0] >= 3 and np.array_equal(tail, b), name
+
+
+def test_a_steep_breaking_wave_stays_bounded():
+    """A wave at 91 % of the breaking limit (H = 9.5 m at L = 73.5 m: H/L = 0.129, ka = 0.41),
+    developed start, dx = 0.75 (H/dx 12.7), four periods. Its crests break and splash (water
+    up to 10 m above the still level, splash particles at up to 30 m/s, 0.75 c0), and the
+    floor, moved on the theory's orbits, keeps feeding the broken wave: the water's wave
+    energy KE + PE - PE_still grows from 0.67 to 2.2 rho g a^2 L / 2 (1.8 with the mean
+    current held). What must hold: no guard stops the run (finite state, water inside the
+    domain, dt above its floor), the energy stays within 3 rho g a^2 L / 2, the speed below
+    the sound speed c0, and the water's mass is its own."""
+    sc = get("stokes-73.5")
+    cfg = sc.resolve({"dx": "0.75", "H": "9.5", "developed": "true", "output_dt": "0"})
+    m = sc.build(cfg)
+    S, P, w = m.solver, m.solver.P, m.wave
+    n = P.n_local
+    f = P.kind[:n] == Kind.FLUID
+    m_f = P.m[:n][f].copy()
+    pe_still = np.sum(m_f * w.g * P.x0[:n][f, 1])
+    E_ref = 0.5 * 1000.0 * w.g * w.a ** 2 * w.L
+
+    def energy_and_speed():
+        n = P.n_local
+        f = P.kind[:n] == Kind.FLUID
+        v2 = np.sum(P.v[:n][f] ** 2, axis=1)
+        e = 0.5 * np.sum(P.m[:n][f] * v2) + np.sum(P.m[:n][f] * w.g * P.x[:n][f, 1]) - pe_still
+        return e / E_ref, math.sqrt(v2.max())
+
+    e0, _ = energy_and_speed()
+    worst_e, worst_v = e0, 0.0
+    while S.t < 4.0 * w.T:
+        S.step()  # a guard's StabilityError fails the test
+        if S.steps % 10 == 0:
+            e, v = energy_and_speed()
+            worst_e, worst_v = max(worst_e, e), max(worst_v, v)
+    assert 0.5 < e0 < 1.0
+    assert np.isfinite(worst_e) and worst_e < 3.0
+    assert worst_v < S.cfg.c0
+    n = P.n_local
+    assert P.m[:n][P.kind[:n] == Kind.FLUID].sum() == pytest.approx(m_f.sum(), rel=1e-12)
