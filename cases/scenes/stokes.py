@@ -239,6 +239,12 @@ class StokesScene(Scene):
             raise ConfigError(f"parameter 'dx': value {dx!r}; allowed: dx <= L/16 = {cfg['L'] / 16!r}")
         wave = self.wave(cfg)
         self._check_ramp(cfg, wave)
+        A1s, _, B2s, _, _, Us = wave.orbit_coefficients(0.0)[:, 0]
+        u = wave.sigma * (A1s + 2.0 * abs(B2s)) + Us  # the fastest particle of the theory's wave
+        if cfg["c0"] < 5.0 * u:  # the threshold of the dam break's check
+            raise ConfigError(f"parameter 'c0': value {cfg['c0']!r} m/s is below 5 x the wave's fastest "
+                              f"flow, a sigma + U_s = {u:.3g} m/s at the crest (weak compressibility asks "
+                              f"c0 >= 10 x it); allowed: c0 >= {5.0 * u:.3g}")
         if cfg["floor"] == "faces":
             # the face chain spans [-L, 2L] and drifts with the floor's Stokes drift; the water
             # in [0, L) must stay over it (a chain cannot wrap round the periodic box)

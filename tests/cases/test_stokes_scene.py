@@ -37,6 +37,7 @@ def test_scene_numbers_from_cases_md():
                              "1.799 <= ramp_periods <= 3.099", "twin_ramp = false"]),
     ({"ramp_periods": 3.2}, ["'ramp_periods'", "1.799 <= ramp_periods <= 3.099"]),
     ({"depth": 24.0}, ["'ramp_periods'", "value 2.0", "k d = 2.05", "16.62 <= ramp_periods"]),
+    ({"c0": 10.0}, ["'c0'", "value 10.0", "a sigma + U_s = 2.18 m/s", "c0 >= 10.9"]),
 ])
 def test_bad_parameters_refused(values, words):
     with pytest.raises(ConfigError) as e:
