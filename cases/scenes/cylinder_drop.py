@@ -82,7 +82,8 @@ class CylinderDrop(Scene):
         Param("E", 75e9, "Young's modulus of the ring [Pa]", lo=1.0),
         Param("nu", 0.34, "Poisson ratio of the ring [-]", lo=0.0, hi=0.49),
         Param("rho_s", 2700.0, "density of the ring [kg/m^3]", lo=1.0),
-        Param("rotary_scale", 16.0, "scale of the beams' lumped rotary inertia (structure/__init__.py)", lo=1.0),
+        Param("rotary_scale", 16.0, "scale of the beams' lumped rotary inertia (structure/__init__.py)", lo=1.0,
+              hi=1e6),
         Param("drop_height", 1.0, "drop height [m]: V = sqrt(2 g h) at the surface", lo=1e-4),
         Param("V", 0.0, "entry speed [m/s]; 0: sqrt(2 g drop_height)", lo=0.0),
         Param("W", 0.75, "tank width [m]", lo=0.05),
@@ -103,6 +104,11 @@ class CylinderDrop(Scene):
         if cfg["dx"] > lim:
             raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for the cylinder and the "
                               f"water; allowed: dx <= min(D, H)/8 = {lim!r}")
+        u = self.speed(cfg)
+        if cfg["c0"] < 5.0 * u:  # the threshold of the dam break's and the waves' checks
+            raise ConfigError(f"parameter 'c0': value {cfg['c0']!r} m/s is below 5 x the entry speed "
+                              f"{u:.3g} m/s (weak compressibility asks c0 >= 10 x the fastest flow); "
+                              f"allowed: c0 >= {5.0 * u:.3g}")
 
     def speed(self, cfg):
         return cfg["V"] if cfg["V"] > 0 else math.sqrt(2.0 * 9.81 * cfg["drop_height"])

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from cases.runner import run
+from cases.scene import ConfigError
 from cases.scenes import get
 
 SMOKE = {"floating-box": {"dx": 0.05, "W": 1.2, "sponge": 0.3},
@@ -285,3 +286,17 @@ def test_floating_box_takes_exactly_the_forces_the_fluid_sends():
         assert np.abs(b.mass * (v1 - v0) - rhs).max() <= 1e-11 * np.abs(rhs).max()
         lift = max(lift, Fs[1])
     assert lift > 0.3 * b.mass * 9.81  # the water really carries the box
+
+
+@pytest.mark.parametrize("name", ["cylinder-drop", "cylinder-drop-rigid"])
+def test_cylinder_drop_refuses_what_its_solvers_would_fail_on(name):
+    """A sound speed below 5 x the entry speed (c0 = 1 mm/s made an infinite coupled time step,
+    a RuntimeError with a traceback) and a rotary inertia scale beyond the beam section's range
+    (a StructureInputError from inside the build) are parameter errors before any work."""
+    sc = get(name)
+    with pytest.raises(ConfigError, match=r"'c0': value 0.001 m/s is below 5 x the entry speed 4.43 m/s .*"
+                                          r"allowed: c0 >= 22.1"):
+        sc.resolve({"c0": 0.001})
+    sc.resolve({"c0": 22.2})
+    with pytest.raises(ConfigError, match=r"'rotary_scale': value 1000000000.0 is out of range"):
+        sc.resolve({"rotary_scale": 1e9})
