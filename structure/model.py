@@ -788,7 +788,11 @@ class Structure:
         (n * ndn, k) of K phi = omega^2 M phi with the lumped M, on the free DOFs.
 
         Sparse shift-invert Lanczos (ARPACK) on M^-1/2 K M^-1/2 with a small negative shift,
-        so rigid-body modes (omega = 0) are found too; no dense LAPACK call."""
+        so rigid-body modes (omega = 0) are found too; no dense LAPACK call. The shift is 1e-9
+        of the mean diagonal: the diagonal grows with the stiffest, shortest elements, and at
+        1e-6 of it the shift passed the lowest flexible eigenvalue of a 4,096-element ring
+        (0.23 mm), where ARPACK took 13,000 iterations (30-90 s) and left the rigid modes at
+        2 rad/s (now 0.4 s and 0; at 232 elements the frequencies move by 3e-10)."""
         K = self.stiffness_matrix()
         M = self.mass_vector()
         fr = self.free_dofs()
@@ -796,7 +800,7 @@ class Structure:
         A = (sp.diags(s) @ K[fr][:, fr] @ sp.diags(s)).tocsc()
         k = int(min(k, fr.size - 1))
         d = A.diagonal()
-        sigma = -1e-6 * float(np.abs(d).mean())
+        sigma = -1e-9 * float(np.abs(d).mean())
         lam, Y = spla.eigsh(A, k=k, sigma=sigma, which="LM", tol=1e-12)
         o = np.argsort(lam)
         lam, Y = lam[o], Y[:, o]

@@ -54,3 +54,22 @@ def test_rotary_inertia_scaling_lifts_dt_to_the_axial_limit():
     w, _ = s16.modes(7)
     assert abs(w[3] / ring_omega(2, R, sec.E_eff, sec.I, AL.rho, sec.A) - 1) < 2e-3
     assert abs(w[5] / ring_omega(3, R, sec.E_eff, sec.I, AL.rho, sec.A) - 1) < 2e-3
+
+
+def test_modes_of_a_fine_ring_are_found_fast_and_right():
+    """At 4,096 elements (the ring scene's largest; 0.23 mm) the shift-invert Lanczos of
+    Structure.modes finds the three rigid modes at 0 and the n = 2 pair within 1e-5 of each
+    other in well under a second. Its shift, 1e-6 of the mean diagonal, had grown past the
+    lowest flexible eigenvalue at this size (the diagonal scales with the stiffest, shortest
+    elements): 13,000 iterations, 30-90 s, the rigid modes at 2 rad/s and the pair split by
+    1.6e-5; with 1e-9 of it, 0.4 s."""
+    import time
+    s, sec, R = ring(h=np.pi * (D - T_WALL) / 4096)
+    t0 = time.perf_counter()
+    w, _ = s.modes(7)
+    took = time.perf_counter() - t0
+    w2 = ring_omega(2, R, sec.E_eff, sec.I, AL.rho, sec.A)
+    assert np.all(w[:3] < 1e-4 * w2)
+    assert abs(w[4] / w[3] - 1) < 1e-5
+    assert abs(w[3] / w2 - 1) < 1e-4 and abs(w[4] / w2 - 1) < 1e-4
+    assert took < 10.0
