@@ -16,6 +16,7 @@
     [snap=1] wall_rho=1 t_start=PERIODS fixed_floor=1 settle=PERIODS phase=RAD balance=N
     ellipse=F [ellipse_u=G] ellipse_z=E   # the start's horizontal displacement (F), horizontal
                                    # velocity (G) and vertical displacement (E) scaled
+    hold_top=N                     # the top N label rows held on the theory's velocities all run
     ... orbit dx=0.5 developed=true periods=5 [from=1] [along=1]   # first-harmonic orbit of every
                                    # label row (along=1: its variation along the tank)
 
@@ -136,6 +137,26 @@ def nudge_start(model, t_nudge_periods, tau_periods=0.05, fade_periods=0.0, snap
         X, V = np.empty_like(X0), np.empty_like(X0)
         maker.evaluate(solver.t, X0, X, V)
         P.a[f] += (g / tau) * (V - P.v[f])
+    S.add_force_hook(hook)
+
+
+def hold_top_rows(model, cfg, rows, tau_periods=0.05):
+    """Force hook: for the whole run the water particles of the top ``rows`` label rows have
+    their velocities relaxed to their labels' theory velocities over tau (as nudge_start at
+    full strength): the rows the surface cuts follow the theory, so whatever their own errors
+    would drive is taken out, and the water below moves freely."""
+    S, P, w = model.solver, model.solver.P, model.wave
+    tau = tau_periods * w.T
+    dx = cfg["dx"]
+    maker = model.maker
+
+    def hook(solver):
+        n = P.n_local
+        f = np.nonzero((P.kind[:n] == Kind.FLUID) & (P.x0[:n, 1] > -rows * dx))[0]
+        X0 = np.ascontiguousarray(P.x0[f])
+        X, V = np.empty_like(X0), np.empty_like(X0)
+        maker.evaluate(solver.t, X0, X, V)
+        P.a[f] += (V - P.v[f]) / tau
     S.add_force_hook(hook)
 
 
@@ -366,7 +387,7 @@ def free(periods=3.0, **vals):
 START_OPTIONS = {"hold": False, "euler_start": False, "nudge": 0.0, "fade": 0.0, "snap": False,
                  "wall_rho": False, "t_start": 0.0, "fixed_floor": False, "settle": 0.0,
                  "phase": 0.0, "balance": 0.0, "ellipse": 0.0, "ellipse_u": 0.0,
-                 "ellipse_z": 0.0}
+                 "ellipse_z": 0.0, "hold_top": 0.0}
 
 
 def unwrap_near(x, ref, L):
@@ -409,9 +430,11 @@ def build(vals, phase=0.0):
 
 def start(vals, hold=False, euler_start=False, nudge=0.0, fade=0.0, snap=False, wall_rho=False,
           t_start=0.0, fixed_floor=False, settle=0.0, phase=0.0, balance=0.0, ellipse=0.0,
-          ellipse_u=0.0, ellipse_z=0.0):
+          ellipse_u=0.0, ellipse_z=0.0, hold_top=0.0):
     """The model with its start options (START_OPTIONS; each documented where it is applied)."""
     m, cfg = build(vals, phase)
+    if hold_top:
+        hold_top_rows(m, cfg, int(hold_top))
     if hold:
         hold_transport(m, cfg)
     if nudge:
