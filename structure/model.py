@@ -789,10 +789,13 @@ class Structure:
 
         Sparse shift-invert Lanczos (ARPACK) on M^-1/2 K M^-1/2 with a small negative shift,
         so rigid-body modes (omega = 0) are found too; no dense LAPACK call. The shift is 1e-9
-        of the mean diagonal: the diagonal grows with the stiffest, shortest elements, and at
-        1e-6 of it the shift passed the lowest flexible eigenvalue of a 4,096-element ring
-        (0.23 mm), where ARPACK took 13,000 iterations (30-90 s) and left the rigid modes at
-        2 rad/s (now 0.4 s and 0; at 232 elements the frequencies move by 3e-10)."""
+        of the mean diagonal. The diagonal grows with the stiffest, shortest elements (a ring of
+        232 / 4,096 elements: 1.1e13 / 9.0e17), and eigenvalues far below the shift come out of
+        the shift-invert only lambda/|sigma| apart: at 1e-6 of the diagonal the 4,096-element
+        ring's n = 2 pair (lambda = 3.2e5) sat 3.6e-7 of the shift from the rigid modes, and
+        ARPACK took 13,000 iterations (30-90 s) and left the rigid modes at 2 rad/s (now 0.4 s
+        and 0). Much smaller shifts make the factorisation near singular (1e-12: the 232-element
+        ring's n = 2 pair split by 8e-8); at 232 elements the frequencies move by 3e-10."""
         K = self.stiffness_matrix()
         M = self.mass_vector()
         fr = self.free_dofs()

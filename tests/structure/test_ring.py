@@ -59,10 +59,10 @@ def test_rotary_inertia_scaling_lifts_dt_to_the_axial_limit():
 def test_modes_of_a_fine_ring_are_found_fast_and_right():
     """At 4,096 elements (the ring scene's largest; 0.23 mm) the shift-invert Lanczos of
     Structure.modes finds the three rigid modes at 0 and the n = 2 pair within 1e-5 of each
-    other in well under a second. Its shift, 1e-6 of the mean diagonal, had grown past the
-    lowest flexible eigenvalue at this size (the diagonal scales with the stiffest, shortest
-    elements): 13,000 iterations, 30-90 s, the rigid modes at 2 rad/s and the pair split by
-    1.6e-5; with 1e-9 of it, 0.4 s."""
+    other in well under a second. With its shift at 1e-6 of the mean diagonal (which grows
+    with the stiffest, shortest elements: 9e17 here) the pair sat only 3.6e-7 of the shift from
+    the rigid modes after the shift-invert: 13,000 iterations, 30-90 s, the rigid modes at
+    2 rad/s and the pair split by 1.6e-5; with 1e-9 of it, 0.4 s."""
     import time
     s, sec, R = ring(h=np.pi * (D - T_WALL) / 4096)
     t0 = time.perf_counter()
