@@ -57,9 +57,19 @@ class Progress:
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.steps0 = None
 
+    def building(self, name: str) -> None:
+        """One line before the scene is built (a large scene, or the first run's compilation of
+        the numba kernels, takes a while before the first step)."""
+        if self.every > 0:
+            self.stream.write(f"{name}: building the scene (the first run also compiles the numba "
+                              f"kernels, cached for later runs)\n")
+            self.stream.flush()
+
     def begin(self, name: str, sizes: dict, t: float, dt: float) -> None:
         """The run's size before its first step: rows, ranks and the step count that the first
-        dt gives (dt changes as the run goes; a run of days shows as such before it starts)."""
+        dt gives (dt changes as the run goes; a run of days shows as such before it starts).
+        The rates and the ETA count from here, not from the build."""
+        self.t0 = self.last = time.perf_counter()
         if self.every <= 0:
             return
         counts = ", ".join(f"{n} {k}" for k, n in sizes.items() if k != "ranks" and n) or "no rows"
@@ -124,6 +134,8 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         (out / "summary.json").unlink(missing_ok=True)  # an earlier run's record is not this run's
     t_wall0 = time.perf_counter()
     code = code_digest()  # the sources as the run starts (an edit during a long run is not its code)
+    progress = Progress(cfg["t_end"], 0.0 if quiet or not root else cfg["progress_s"])
+    progress.building(scene.name)
     try:
         model = scene.build(cfg)
     except MemoryError as exc:  # the solvers' size check, or numpy refusing an allocation
@@ -157,7 +169,6 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     t_end = cfg["t_end"]
     max_steps = cfg["max_steps"]
     eps = 1e-9 * max(t_end, 1e-30)
-    progress = Progress(t_end, 0.0 if quiet or not root else cfg["progress_s"])
     sizes = _sizes(model)  # collective over the ranks (counts are sums): every rank asks
     progress.begin(scene.name, sizes, float(model.t), float(model.dt))
 

@@ -174,11 +174,14 @@ def test_every_fluid_option_runs_from_the_command_line_settings(setting, tmp_pat
 
 
 def test_progress_names_the_run_size_before_the_first_step(tmp_path, capsys):
-    """The first line on stderr gives rows, ranks and t_end / dt before any step is taken (a
-    run of days shows as such at once); the progress lines follow with step, t, dt and ETA."""
+    """A line before the build, then one with rows, ranks and t_end / dt before any step is
+    taken (a run of days shows as such at once); the progress lines follow with step, t, dt
+    and ETA."""
     s = run(get("hydrostatic"), {"dx": 0.05, "t_end": 0.05, "output_dt": 0.0, "progress_s": 1e-9},
             tmp_path)
     lines = capsys.readouterr().err.strip().splitlines()
+    assert lines[0].startswith("hydrostatic: building the scene")
+    lines = lines[1:]
     first = lines[0]
     assert first.startswith(f"hydrostatic: {s['particles']} particles, 1 rank(s); t 0 -> 0.05 s")
     dt0 = float(first.split("at dt ")[1].split(" s")[0])
