@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 
+from .solver import check_memory
+
 
 def lattice(lo, hi, dx: float, dim: int, fluid=None) -> np.ndarray:
     """Cell-centred square (cubic) lattice filling the box [lo, hi]; returns (n, 3).
@@ -18,7 +20,6 @@ def lattice(lo, hi, dx: float, dim: int, fluid=None) -> np.ndarray:
     hi = np.asarray(hi, dtype=float)
     counts = [int(round((hi[d] - lo[d]) / dx)) for d in range(dim)]
     if fluid is not None:
-        from .solver import check_memory  # the solver imports nothing from here
         check_memory(fluid, math.prod(counts))
     axes = []
     for d in range(dim):
