@@ -78,13 +78,15 @@ def main(argv=None) -> int:
                 print(f"{p.name:16s} {p.default!r:>12}  {p.doc}  ({p.allowed()})")
             return 0
         if args.cmd == "run":
-            from .runner import RunFailed, run
+            from .runner import RunFailed, Terminated, run
             values = _parse_sets(args.set)
             if args.dx is not None:
                 _put(values, "dx", args.dx.strip(), f"--dx {args.dx}")
             if args.t_end is not None:
                 _put(values, "t_end", args.t_end.strip(), f"--t-end {args.t_end}")
             if args.out is not None:
+                if not args.out.strip():
+                    raise ConfigError("--out: an empty folder name; allowed: a folder path")
                 out = Path(args.out)
             elif args.restart is not None:  # a continued run goes on in its own folder
                 out = Path(args.restart).parent
@@ -98,11 +100,11 @@ def main(argv=None) -> int:
             except RunFailed as exc:
                 print(f"error: {exc}", file=sys.stderr)
                 return 3
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as exc:
                 where = Path(out) / "summary.json"
                 print("\ninterrupted: " + (f"the run's record is in {where}" if where.exists()
                                            else "before the run started, nothing written"), file=sys.stderr)
-                return 130
+                return 143 if isinstance(exc, Terminated) else 130
             counts = ", ".join(f"{summary[k]} {k}" for k in ("particles", "elements") if summary[k])
             print(f"{scene.name}: {counts}, {summary['ranks']} rank(s), {summary['steps']} steps, "
                   f"{summary['wall_s']:.1f} s wall")
@@ -121,13 +123,19 @@ def main(argv=None) -> int:
             text = args.dx if args.dx is not None else args.values
             if text is not None:
                 values = [v.strip() for v in text.split(",")]
+            if args.out is not None and not args.out.strip():
+                raise ConfigError("--out: an empty folder name; allowed: a folder path")
             out = Path(args.out or f"runs/report-{scene.name}")
             try:
-                report(scene, values, _parse_sets(args.set), out, rerun=args.rerun)
+                rows = report(scene, values, _parse_sets(args.set), out, rerun=args.rerun)
             except KeyboardInterrupt:
                 print(f"\ninterrupted: the finished runs in {out} are kept; the same command resumes "
                       f"(it reuses them)", file=sys.stderr)
                 return 130
+            if not rows:
+                print(f"error: every run of the report failed (their summaries in {out} say why); "
+                      f"no report written", file=sys.stderr)
+                return 3
             return 0
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)

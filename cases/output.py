@@ -132,11 +132,14 @@ class PvdSeries:
         while (rel := f"{self.name}/{self.name}_{k:05d}.vtu") in used:  # entries dropped on restart
             k += 1
         pts = np.ascontiguousarray(frame.points, dtype=np.float64)
-        cells = frame.cells
-        if cells is None:
+        cells, cell_data = frame.cells, frame.cell_data or {}
+        if cells is None or sum(len(block[1]) for block in cells) == 0:
+            # points alone (particles; a structure of rigid bodies or point masses): a file of
+            # no cells is one ParaView shows nothing of and meshio cannot read back
             cells = [("vertex", np.arange(len(pts), dtype=np.int64).reshape(-1, 1))]
+            cell_data = {}
         point_data = {k_: np.ascontiguousarray(v) for k_, v in frame.point_data.items()}
-        mesh = meshio.Mesh(pts, cells, point_data=point_data, cell_data=frame.cell_data or {})
+        mesh = meshio.Mesh(pts, cells, point_data=point_data, cell_data=cell_data)
         path = self.out_dir / rel
         tmp = path.with_name(path.stem + ".tmp.vtu")
         mesh.write(tmp, file_format="vtu", binary=True)

@@ -108,10 +108,21 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
             settings.update(vset)
             settings.update(fixed)
             settings[param] = val
-            scene.resolve(settings)
+            cfg = scene.resolve(settings)
+            short = scene.metrics_from(cfg)
+            if cfg["t_end"] < short:
+                raise ConfigError(f"parameter 't_end': value {cfg['t_end']!r} s ends before {short:.6g} s, "
+                                  f"where the metrics' window of scene '{scene.name}' has enough data "
+                                  f"({vname + ', ' if vname else ''}{param} = {val!r}); allowed: "
+                                  f"t_end >= {short:.6g}")
             tag = f"{vname}_{param}_{val}" if vname else f"{param}_{val}"
             plan.append((vname, val, settings, tag))
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"output folder {out} is an existing file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create the output folder {out}: {exc.strerror or exc}") from None
     rows = []
     total = len(plan)
     warm = False
@@ -133,7 +144,9 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
         metrics = {m: (math.nan if v is None else v) for m, v in s["metrics"].items()}  # null in JSON
         rows.append({"variant": vname or "-", "value": val, "particles": s["particles"],
                      "elements": s["elements"], "steps": s["steps"], "wall_s": s["wall_s"], **metrics})
-    if not rows:
+    if not rows:  # an earlier report's files would pass for this one's
+        for name in ("report.json", "report.png"):
+            (out / name).unlink(missing_ok=True)
         return rows
     metric_names = [k for k in rows[0] if k not in FIXED_COLUMNS]
     for r in rows[1:]:

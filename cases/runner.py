@@ -33,6 +33,9 @@ from .provenance import code_digest
 from .scene import RUN_PARAMS, ConfigError, Scene
 
 RESTART_FILE = "restart.npz"
+#: the message of the summary written while a run is in progress (status "running")
+RUNNING = ("in progress; a run killed without a chance to write its record (SIGKILL, the system's "
+           "out-of-memory killer) leaves this")
 
 
 class RunFailed(RuntimeError):
@@ -79,7 +82,15 @@ class Progress:
                           f"at dt {dt:.3e} s: {steps}\n")
         self.stream.flush()
 
-    def update(self, model, force: bool = False) -> None:
+    def note(self, text: str) -> None:
+        """A line of its own (a warning before the run)."""
+        if self.every > 0:
+            self.stream.write(text + "\n")
+            self.stream.flush()
+
+    def update(self, model, force: bool = False, final: bool = False) -> None:
+        """The line, at most every ``every_s`` (``force``: now); ``final``: the run has ended,
+        the line says so instead of an ETA."""
         if self.every <= 0:
             return
         now = time.perf_counter()
@@ -92,8 +103,14 @@ class Progress:
         rate = (model.steps - self.steps0) / el
         sim_rate = (model.t - self.sim0) / el
         eta = (self.t_end - model.t) / sim_rate if sim_rate > 0 else math.inf
+        if final:
+            tail = f"ended after {el:.1f} s"
+        elif math.isfinite(eta):
+            tail = f"ETA {max(eta, 0.0):8.1f} s"
+        else:  # no simulated time yet (the first step compiles the kernels)
+            tail = "ETA      --"
         line = (f"step {model.steps:8d}  t {model.t:10.5g} s  dt {model.dt:9.3e} s  "
-                f"{rate:8.1f} steps/s  ETA {eta:8.1f} s")
+                f"{rate:8.1f} steps/s  {tail}")
         self.stream.write(("\r" + line) if self.tty else (line + "\n"))
         self.stream.flush()
 
@@ -119,8 +136,12 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     clock = _saved_clock(state) if state is not None else None
     if clock is not None:  # before anything in ``out`` is touched
         _check_continuation(cfg, saved, *clock, restart)
+    if not str(out).strip():
+        raise ConfigError("output folder: an empty name; allowed: a folder path (a new or an earlier "
+                          "run's folder)")
     out = Path(out)
     root = _is_root()
+    earlier = None
     # a restart into the folder of the run it continues keeps that run's ParaView frames; any
     # other folder (another run's, or a new one) gets only the frames written from now on
     same_run = state is not None and _continues_folder(out, saved, restart)
@@ -131,6 +152,8 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             out.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ConfigError(f"cannot create the output folder {out}: {exc.strerror or exc}") from None
+        _check_writable(out)  # before the build: a folder nothing can be written into stops here
+        earlier = _earlier_files(out)  # what the earlier run in ``out`` wrote (its summary says)
         (out / "summary.json").unlink(missing_ok=True)  # an earlier run's record is not this run's
     t_wall0 = time.perf_counter()
     code = code_digest()  # the sources as the run starts (an edit during a long run is not its code)
@@ -145,19 +168,26 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         raise ConfigError(f"scene '{scene.name}' cannot be restarted here (restart of coupled runs under "
                           f"mpiexec is not implemented): restart_dt must be 0 (is {cfg['restart_dt']!r}) "
                           f"and no --restart")
+    if state is not None:  # before the folder is touched: a damaged file leaves it as it was
+        _load_model_state(model, state, restart)
+        if clock is None:  # a restart file that names its clock nowhere: checked once loaded
+            _check_continuation(cfg, saved, float(model.t), float(model.steps), restart)
     config = {"scene": scene.name, "parameters": cfg, "run_id": run_id}
+    files = set(earlier or ()) if same_run else set()  # this run's files, relative to ``out``
+    files |= {"config.json", "summary.json"}
     if root:  # the model exists: the folder is this run's (a refused build kept the earlier files)
-        if state is None:
-            _remove_earlier_run(out)
+        if not same_run:
+            _remove_earlier_run(out, earlier, keep=Path(restart) if restart is not None else None)
         output.write_json(out / "config.json", config)
+    short = scene.metrics_from(cfg)
+    if cfg["t_end"] < short:
+        progress.note(f"{scene.name}: t_end = {cfg['t_end']:.6g} s ends before {short:.6g} s, where the "
+                      f"metrics' window has enough data: the metrics will be NaN")
 
     series: dict[str, output.CsvSeries] = {}
     pvd: dict[str, output.PvdSeries] = {}
     next_sample = next_frame = next_restart = 0.0
     if state is not None:
-        model.load_state({k[2:]: v for k, v in state.items() if k.startswith("m_")})
-        if clock is None:  # a restart file that names its clock nowhere: checked once loaded
-            _check_continuation(cfg, saved, float(model.t), float(model.steps), restart)
         next_sample, next_frame, next_restart = (float(v) for v in state["r_next"])
         rec = json.loads(str(state["r_series"]))
         if root:
@@ -172,11 +202,19 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     sizes = _sizes(model)  # collective over the ranks (counts are sums): every rank asks
     progress.begin(scene.name, sizes, float(model.t), float(model.dt))
 
+    def wrote(name):
+        """``name`` (relative to ``out``) is this run's: the summary lists it at once, so that
+        the next run in ``out`` removes it even when this one is killed."""
+        if name not in files:
+            files.add(name)
+            record("running", RUNNING, {}, sizes)
+
     def sample():
         for name, row in model.sample().items():
             if root:
                 if name not in series:
                     series[name] = output.CsvSeries(out / name)
+                    wrote(name)
                 series[name].append({"t": model.t, **row})
 
     def frames():
@@ -184,6 +222,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             if root:
                 if fr.series not in pvd:
                     pvd[fr.series] = output.PvdSeries(out, fr.series)
+                    wrote(f"{fr.series}.pvd")
                 pvd[fr.series].write(model.t, fr)
 
     def save_restart(path):
@@ -195,14 +234,16 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         st["r_pvd"] = np.array(json.dumps({n: p.entries for n, p in pvd.items()}))
         if root:
             output.save_npz(path, st)
+            wrote(path.name)
 
-    def record(status, message, metrics):
+    def record(status, message, metrics, counts=None):
+        """Write the summary (root); ``counts``: the sizes if known (else collective)."""
         summary = {
             "scene": scene.name,
             "status": status,
             "message": message,
             "parameters": cfg,
-            **_sizes(model),
+            **(_sizes(model) if counts is None else counts),
             "canonical": _canonical(model),
             "steps": int(model.steps),
             "t": float(model.t),
@@ -210,10 +251,13 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             "code": code,
             "run_id": run_id,
             "metrics": metrics,
+            "files": sorted(files),
         }
         if root:
             output.write_json(out / "summary.json", summary)
         return summary
+
+    record("running", RUNNING, {}, sizes)
 
     status, message = "completed", ""
     phase = ["record"]  # "between": the model and the records are at one step's end (a restart may be written)
@@ -233,7 +277,11 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
                         next_restart = _next(next_restart, cfg["restart_dt"], model.t)
                         if model.steps > 0:
                             save_restart(out / RESTART_FILE)
-                    if model.t >= t_end - eps or (max_steps and model.steps >= max_steps):
+                    if model.t >= t_end - eps:
+                        break
+                    if max_steps and model.steps >= max_steps:
+                        message = (f"stopped at max_steps = {max_steps}, t = {model.t:.6g} s of "
+                                   f"t_end = {t_end:.6g} s")
                         break
                     phase[0] = "step"
                     model.step()
@@ -248,12 +296,13 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
                     st = {"m_" + k: v for k, v in model.last_good_state().items()}  # collective with ranks
                     if root:
                         output.save_npz(out / "last_good.npz", st)
+                        files.add("last_good.npz")
                     message += f"; last good state written to {out / 'last_good.npz'}"
             phase[0] = "end"
             sigint.check()  # a Ctrl-C while recording the last step
             if status == "completed" and hasattr(model, "finalize"):
                 model.finalize()  # a coupled model's ranks close their last exchange together
-            progress.update(model, force=True)
+            progress.update(model, force=True, final=True)
             progress.done()
             if not _from_root(_frame_written_at(pvd, model.t)):
                 frames()  # the last state, also of an unstable run
@@ -263,10 +312,15 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
                 s.close()
             arrays = {n: s.arrays() for n, s in series.items()}
             metrics = {}
+            if status == "completed" and cfg["t_end"] < short and not message:
+                message = (f"t_end = {cfg['t_end']:.6g} s ends before {short:.6g} s, where the metrics' "
+                           f"window has enough data: the metrics are NaN")
             if status == "completed":
                 view = getattr(model, "root_view", None)
-                if view is None:
-                    metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()}
+                if view is None:  # every rank holds the whole model (a structure alone); only
+                    # rank 0 records the series, so its metrics are everyone's
+                    metrics = _from_root({k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()}
+                                         if root else {})
                 else:  # a distributed model: the scene's metrics on rank 0, which holds the series
                     with view() as whole:
                         metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()} if whole else {}
@@ -283,6 +337,8 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         text = f"{failed} at step {model.steps}, t = {model.t:.6g} s: {type(exc).__name__}"
         text += f": {exc}" if str(exc) else ""
         text += _save_after_failure(model, phase[0], save_restart, out, root)
+        if root and (out / "last_good.npz").exists():
+            files.add("last_good.npz")
         record(failed, text, {})
         raise
     summary = record(status, message, metrics)
@@ -307,7 +363,14 @@ def _load_restart(path: Path) -> dict:
         state = output.load_npz(path)
     except FileNotFoundError:
         raise ConfigError(f"restart file {path} does not exist") from None
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+    except EOFError:
+        raise ConfigError(f"cannot read restart file {path}: it is empty or cut short") from None
+    except ValueError as exc:
+        if "pickle" in str(exc):  # numpy's word for any file that is not an .npy/.npz archive
+            raise ConfigError(f"cannot read restart file {path}: not an .npz archive of arrays "
+                              f"(the {RESTART_FILE} a run writes at restart_dt)") from None
+        raise ConfigError(f"cannot read restart file {path}: {exc}") from None
+    except (OSError, zipfile.BadZipFile) as exc:
         raise ConfigError(f"cannot read restart file {path}: {exc}") from None
     missing = [k for k in ("r_config", "r_next", "r_series", "r_pvd") if k not in state]
     if missing:
@@ -343,23 +406,87 @@ def _restart_values(scene: Scene, saved: dict, values: dict, restart) -> dict:
     return merged
 
 
-def _remove_earlier_run(out: Path) -> None:
-    """The files an earlier run left in ``out`` that a new run would not overwrite and that
-    would pass for its own: restart.npz, last_good.npz and every frame of its .pvd series
-    (the .pvd files too; the CSV series and config.json are rewritten)."""
+def _check_writable(out: Path) -> None:
+    """ConfigError unless a file can be made in the folder ``out`` (before the build)."""
+    import tempfile
+    try:
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-test-"):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"cannot write into the output folder {out}: {exc.strerror or exc}") from None
+
+
+def _ours(out: Path) -> bool:
+    """Whether ``out`` holds a run of this program (its config.json names a scene and a run)."""
+    try:
+        cfg = json.loads((out / "config.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(cfg, dict) and "scene" in cfg and "parameters" in cfg
+
+
+def _earlier_files(out: Path):
+    """The files the earlier run in ``out`` wrote, as its summary lists them; None for a run of
+    this program that left no list (killed before its first record, or written by a version
+    that kept none); () for a folder that holds no run of this program."""
+    try:
+        summary = json.loads((out / "summary.json").read_text())
+        listed = summary.get("files")
+    except (OSError, ValueError, AttributeError):
+        listed = None
+    if isinstance(listed, list) and all(isinstance(f, str) for f in listed):
+        return tuple(listed)
+    return None if _ours(out) else ()
+
+
+def _remove_earlier_run(out: Path, files, keep: Path | None = None) -> None:
+    """Remove what the earlier run in ``out`` wrote (``files``: :func:`_earlier_files`), so that
+    none of it passes for the new run's: every file its summary lists, the frames its .pvd
+    series list with them. Nothing outside ``out`` and nothing it did not write: a folder of
+    other files loses none of them. In a run's folder restart.npz and last_good.npz go too
+    (only this program writes them); without a list (None) also the .pvd series whose frames
+    lie in their own folder (NAME.pvd, NAME/NAME_*.vtu). ``keep``: the restart file being
+    continued from."""
+    base = out.resolve()
+    keep = keep.resolve() if keep is not None else None
+    if not files and files is not None:  # no run of this program: nothing of it to remove
+        return
+    files = list(files or [p.name for p in out.glob("*.pvd") if all(
+        str(f).startswith(f"{p.stem}/{p.stem}_") for f in _pvd_frames(p))])
+    files += [RESTART_FILE, "last_good.npz"]  # in a run's folder, whoever left them
+    for rel in files:
+        path = (out / rel).resolve()
+        if base not in path.parents or path == keep or rel in ("config.json", "summary.json"):
+            continue
+        if path.suffix == ".pvd":
+            for f in _pvd_frames(path):
+                frame = (out / str(f)).resolve()
+                if f and base in frame.parents:  # only files inside the folder
+                    frame.unlink(missing_ok=True)
+            try:
+                (out / path.stem).rmdir()  # the series' folder, once empty
+            except OSError:
+                pass
+        path.unlink(missing_ok=True)
+
+
+def _pvd_frames(pvd: Path) -> list[str]:
+    """The files a ParaView collection lists ([] when it cannot be read)."""
     import xml.etree.ElementTree as ET
-    for name in (RESTART_FILE, "last_good.npz"):
-        (out / name).unlink(missing_ok=True)
-    for pvd in out.glob("*.pvd"):
-        try:
-            files = [e.get("file") for e in ET.parse(pvd).getroot().iter("DataSet")]
-        except (ET.ParseError, OSError):
-            files = []
-        for f in files:
-            path = (out / str(f)).resolve()
-            if f and out.resolve() in path.parents:  # only files inside the folder
-                path.unlink(missing_ok=True)
-        pvd.unlink(missing_ok=True)
+    try:
+        return [str(e.get("file")) for e in ET.parse(pvd).getroot().iter("DataSet") if e.get("file")]
+    except (ET.ParseError, OSError):
+        return []
+
+
+def _load_model_state(model, state: dict, restart) -> None:
+    """The restart file's model state into ``model``, or a ConfigError saying it is damaged."""
+    try:
+        model.load_state({k[2:]: v for k, v in state.items() if k.startswith("m_")})
+    except (KeyError, ValueError, IndexError, TypeError) as exc:
+        raise ConfigError(f"restart file {restart} does not hold a whole state of this scene "
+                          f"({type(exc).__name__}: {exc}); use a {RESTART_FILE} this run's scene wrote "
+                          f"at restart_dt") from None
 
 
 def _saved_clock(state) -> tuple[float, float] | None:
@@ -431,32 +558,47 @@ def _save_after_failure(model, phase: str, save_restart, out: Path, root: bool) 
     return ""
 
 
+class Terminated(KeyboardInterrupt):
+    """The run was asked to stop by SIGTERM (``kill``, a batch scheduler's time limit): recorded
+    as a Ctrl-C is (status "interrupted", a restart file), exit status 143."""
+
+
 class _DeferredInterrupt:
-    """While active (main thread, one process): a Ctrl-C lets the step in progress finish and
-    stops the run at its end (``check`` raises KeyboardInterrupt), so the restart file written
-    then continues the run exactly; a second Ctrl-C interrupts at once."""
+    """While active (main thread, one process): a Ctrl-C or a SIGTERM lets the step in progress
+    finish and stops the run at its end (``check`` raises KeyboardInterrupt or Terminated), so
+    the restart file written then continues the run exactly; a second one interrupts at once
+    (the run's record is still written). Only signals left at their default handling are
+    taken over."""
+
+    SIGNALS = {signal.SIGINT: (signal.default_int_handler, KeyboardInterrupt, "Ctrl-C"),
+               signal.SIGTERM: (signal.SIG_DFL, Terminated, "SIGTERM")}
 
     def __init__(self):
-        self.hit, self.prev = False, None
+        self.hit, self.prev = None, {}
 
     def __enter__(self):
-        if (threading.current_thread() is threading.main_thread() and _world_size() == 1
-                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
-            self.prev = signal.signal(signal.SIGINT, self._handler)
+        if threading.current_thread() is threading.main_thread() and _world_size() == 1:
+            for sig, (default, _, _) in self.SIGNALS.items():
+                if signal.getsignal(sig) is default:
+                    self.prev[sig] = signal.signal(sig, self._handler)
         return self
 
     def _handler(self, signum, frame):
-        self.hit = True
-        signal.signal(signal.SIGINT, self.prev)
+        _, exc, name = self.SIGNALS[signum]
+        if self.hit is not None:  # the second: at once
+            raise exc(f"{name} (a second signal: stopped inside a step)")
+        self.hit = signum
 
     def check(self) -> None:
-        if self.hit:
-            self.hit = False
-            raise KeyboardInterrupt("Ctrl-C (stopped at the end of a step)")
+        if self.hit is not None:
+            _, exc, name = self.SIGNALS[self.hit]
+            self.hit = None
+            raise exc(f"{name} (stopped at the end of a step)")
 
     def __exit__(self, *exc):
-        if self.prev is not None:
-            signal.signal(signal.SIGINT, self.prev)
+        for sig, prev in self.prev.items():
+            signal.signal(sig, prev)
+        self.prev = {}
         return False
 
 

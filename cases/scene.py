@@ -89,6 +89,21 @@ class Param:
         return value
 
 
+def check_whole_cells(dx: float, lengths: dict[str, float], min_cells: int = 1) -> None:
+    """ConfigError unless the spacing ``dx`` divides every length (name -> metres) into whole
+    cells, at least ``min_cells`` of them: the lattice rounds a length to whole cells while
+    the walls stay where they were put, so a spacing that does not divide the tank makes
+    another tank (hydrostatic at dx = 0.03: water 0.51 m deep in a 0.5 m tank, a gap at a wall)."""
+    for name, length in lengths.items():
+        n = length / dx
+        if n < min_cells * (1.0 - 1e-9):
+            raise ConfigError(f"parameter 'dx': value {dx!r} is too coarse for {name} = {length!r} m "
+                              f"({n:.6g} cells); allowed: dx <= {name}/{min_cells} = {length / min_cells!r}")
+        if abs(n - round(n)) > 1e-6 * max(1.0, n):
+            raise ConfigError(f"parameter 'dx': value {dx!r} does not divide {name} = {length!r} m into "
+                              f"whole cells ({n:.6g}); allowed: {name}/dx a whole number")
+
+
 #: Parameters every scene has; the runner reads them.
 RUN_PARAMS = (
     Param("t_end", 1.0, "simulated end time [s]", lo=0.0),
@@ -186,6 +201,12 @@ class Scene:
 
     def build(self, cfg: dict[str, Any]) -> Model:
         raise NotImplementedError
+
+    def metrics_from(self, cfg: dict[str, Any]) -> float:
+        """The shortest t_end whose run gives the metrics data to work on (a scene whose metrics
+        need a window of time says how long); a shorter run is warned and its summary says so,
+        and `cases report` refuses it."""
+        return 0.0
 
     def metrics(self, model: Model, series: dict[str, dict[str, np.ndarray]],
                 cfg: dict[str, Any]) -> dict[str, float]:

@@ -188,8 +188,9 @@ def test_progress_names_the_run_size_before_the_first_step(tmp_path, capsys):
     steps = float(first.split("about ")[1].split(" steps")[0])
     assert steps == pytest.approx(0.05 / dt0, rel=1e-2)
     assert abs(steps - s["steps"]) <= 0.1 * s["steps"]  # the hydrostatic tank keeps its dt
-    assert len(lines) >= 2 and all("steps/s" in x and "ETA" in x for x in lines[1:])
-    assert f"step {s['steps']:8d}" in lines[-1]
+    assert len(lines) >= 2 and all("steps/s" in x and "ETA" in x for x in lines[1:-1])
+    assert f"step {s['steps']:8d}" in lines[-1] and "ETA" not in lines[-1]
+    assert "ended after" in lines[-1]  # the last line: the run's time, not an ETA of -0.0 s
     run(get("hydrostatic"), {"dx": 0.05, "t_end": 0.05, "output_dt": 0.0, "progress_s": 0.0},
         tmp_path / "q")
     assert capsys.readouterr().err == ""  # progress_s 0: nothing at all
