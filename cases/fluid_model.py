@@ -21,7 +21,8 @@ def fluid_params(**defaults) -> tuple[Param, ...]:
     return (
         Param("dx", d["dx"], "particle spacing [m]", lo=1e-6),
         Param("h_factor", d["h_factor"], "smoothing length / spacing", lo=1.0, hi=2.5),
-        Param("c0", d["c0"], "reference speed of sound [m/s] (>= 10 x the fastest flow)", lo=1e-3),
+        Param("c0", d["c0"], "reference speed of sound [m/s] (>= 10 x the fastest flow)", lo=1e-3,
+              hi=1e5),
         Param("alpha", d["alpha"], "artificial viscosity alpha (eq. 3)", lo=0.0, hi=10.0),
         Param("beta", d["beta"], "artificial viscosity beta (eq. 3)", lo=0.0, hi=10.0),
         Param("xsph", d["xsph"], "XSPH epsilon (eq. 4); 0 off", lo=0.0, hi=1.0),

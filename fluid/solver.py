@@ -45,11 +45,16 @@ def check_memory(cfg: "FluidConfig", n: int) -> None:
         total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):  # not a POSIX system: no check
         return
-    need = memory_estimate(cfg, n)
+    per = memory_estimate(cfg, 1)
+    try:
+        need = float(n) * per
+    except OverflowError:  # a count beyond any float (a tank of 1e300 m)
+        need = math.inf
     if need > total:
+        count = f"{n}" if need < 1e300 else "more than 1e300"
         raise MemoryError(
-            f"fluid: {n} particles at dx = {float(cfg.dx):.6g} m need about {need / 2**30:.1f} GiB, more than "
-            f"this machine's {total / 2**30:.1f} GiB; allowed: about {int(n * total / need)} "
+            f"fluid: {count} particles at dx = {float(cfg.dx):.6g} m need about {need / 2**30:.3g} GiB, more "
+            f"than this machine's {total / 2**30:.1f} GiB; allowed: about {int(total / per)} "
             f"particles here (a larger dx), or more ranks on more machines")
 
 

@@ -7,7 +7,8 @@ t_free; then mass-proportional damping (zeta of critical for mode 1, a damping t
 settles it on the static deflection.
 Reference (validation.md section 4): tip deflection P L^3 / (3 E I);
 omega_n = (beta_n L)^2 sqrt(E I / (rho A L^4)), beta L = 1.87510, 4.69409.
-Metrics: deflection_error_rel (settled tip), freq1_error_rel / freq2_error_rel (FFT of the
+Metrics: deflection_error_rel (settled tip; NaN with zeta = 0 or t_end <= t_free, where
+nothing settles), freq1_error_rel / freq2_error_rel (FFT of the
 tip motion during the free phase), and the same frequencies from the eigenvalues of K and
 the lumped M (freq1_eig_error_rel, freq2_eig_error_rel).
 Dimensions (chosen): 1 m x 20 mm x 20 mm steel, P = 10 N (tip deflection L/1000: linear).
@@ -30,16 +31,19 @@ from ..scene import ConfigError, Frame, Param, Scene
 class StructureModel:
     """cases Model of a structure alone: steps with the stable dt; samples ``gauges``
     (a function of the structure returning {column: value}) into gauges.csv and the energy
-    account into energy.csv; one ParaView series 'structure'."""
+    account into energy.csv; one ParaView series 'structure'. ``stops``: times a step must
+    land on (t_end, a damping switch): the step before one is shortened to end there (a stable
+    dt longer than the run, E = 1 Pa, took one step of 4.75 s to t_end = 1.35 s)."""
 
     n_particles = 0
     ranks = 1
 
-    def __init__(self, structure: Structure, gauges, n_elements: int):
+    def __init__(self, structure: Structure, gauges, n_elements: int, stops=()):
         self.s = structure
         self.gauges = gauges
         self.n_elements = n_elements
         self.dt = structure.stable_dt()
+        self.stops = sorted(float(t) for t in stops)
 
     @property
     def t(self) -> float:
@@ -50,7 +54,13 @@ class StructureModel:
         return self.s.steps
 
     def step(self) -> None:
-        self.s.advance(self.dt)
+        t, dt = self.s.t, self.dt
+        for stop in self.stops:
+            if stop > t * (1.0 + 1e-12) + 1e-300:
+                if t + dt > stop:
+                    dt = stop - t
+                break
+        self.s.advance(dt)
 
     def sample(self) -> dict[str, dict[str, float]]:
         out = {"gauges.csv": {k: float(v) for k, v in self.gauges(self.s).items()}}
@@ -77,12 +87,12 @@ class CantileverScene(Scene):
     summary = "clamped beam, tip load: static deflection (damped settling) and first two frequencies (FFT)"
     params = (
         Param("n_elements", 16, "number of beam elements", lo=2, hi=512),
-        Param("L", 1.0, "beam length [m]", lo=1e-3),
-        Param("b", 0.02, "section width [m]", lo=1e-5),
-        Param("h", 0.02, "section height in the bending plane [m]", lo=1e-5),
-        Param("E", 210e9, "Young's modulus [Pa]", lo=1.0),
+        Param("L", 1.0, "beam length [m]", lo=1e-3, hi=1e4),
+        Param("b", 0.02, "section width [m]", lo=1e-5, hi=1e3),
+        Param("h", 0.02, "section height in the bending plane [m]", lo=1e-5, hi=1e3),
+        Param("E", 210e9, "Young's modulus [Pa]", lo=1.0, hi=1e13),
         Param("nu", 0.3, "Poisson ratio [-]", lo=-0.99, hi=0.49),
-        Param("rho", 7850.0, "density [kg/m^3]", lo=1e-3),
+        Param("rho", 7850.0, "density [kg/m^3]", lo=1e-3, hi=1e5),
         Param("P", 10.0, "tip load, upward [N]", lo=-1e9, hi=1e9),
         Param("t_free", 1.2, "end of the undamped free vibration [s] (about 20 periods of mode 1)", lo=0.0),
         Param("zeta", 1.0, "damping after t_free, fraction of critical for mode 1 [-]", lo=0.0, hi=10.0),
@@ -119,7 +129,8 @@ class CantileverScene(Scene):
         if cfg["zeta"] > 0:
             s.add_damping("mass", 2.0 * cfg["zeta"] * w[0], t_start=cfg["t_free"])
         s.finalize(cfg["safety"])
-        model = StructureModel(s, lambda st: {"tip_x": st.x[n, 0] - cfg["L"], "tip_y": st.x[n, 1]}, n)
+        model = StructureModel(s, lambda st: {"tip_x": st.x[n, 0] - cfg["L"], "tip_y": st.x[n, 1]}, n,
+                               stops=(cfg["t_free"], cfg["t_end"]))
         we, _ = s.modes(2)
         model.omega_eig = we
         return model
@@ -128,7 +139,9 @@ class CantileverScene(Scene):
         sec, w, d_ref = self.references(cfg)
         g = series["gauges.csv"]
         t, y = np.asarray(g["t"]), np.asarray(g["tip_y"])
-        out = {"deflection_error_rel": abs(y[-1] / d_ref - 1.0),
+        # the settled deflection needs the damped settling after t_free
+        settled = cfg["zeta"] > 0 and t[-1] > cfg["t_free"]
+        out = {"deflection_error_rel": abs(y[-1] / d_ref - 1.0) if settled else math.nan,
                "freq1_eig_error_rel": abs(model.omega_eig[0] / w[0] - 1.0),
                "freq2_eig_error_rel": abs(model.omega_eig[1] / w[1] - 1.0),
                "stable_dt": model.dt}

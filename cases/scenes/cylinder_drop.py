@@ -77,17 +77,17 @@ class CylinderDrop(Scene):
     summary = "2D water entry of the elastic aluminium ring (paper section 4): bottom deformation and stress"
     rigid = False
     params = (
-        Param("D", 0.306, "outer diameter [m]", lo=0.01),
+        Param("D", 0.306, "outer diameter [m]", lo=0.01, hi=100.0),
         Param("wall", 0.003, "wall thickness [m]", lo=1e-5),
-        Param("E", 75e9, "Young's modulus of the ring [Pa]", lo=1.0),
+        Param("E", 75e9, "Young's modulus of the ring [Pa]", lo=1.0, hi=1e13),
         Param("nu", 0.34, "Poisson ratio of the ring [-]", lo=0.0, hi=0.49),
-        Param("rho_s", 2700.0, "density of the ring [kg/m^3]", lo=1.0),
+        Param("rho_s", 2700.0, "density of the ring [kg/m^3]", lo=1.0, hi=1e5),
         Param("rotary_scale", 16.0, "scale of the beams' lumped rotary inertia (structure/__init__.py)", lo=1.0,
               hi=1e6),
-        Param("drop_height", 1.0, "drop height [m]: V = sqrt(2 g h) at the surface", lo=1e-4),
+        Param("drop_height", 1.0, "drop height [m]: V = sqrt(2 g h) at the surface", lo=1e-4, hi=1e4),
         Param("V", 0.0, "entry speed [m/s]; 0: sqrt(2 g drop_height)", lo=0.0),
-        Param("W", 0.75, "tank width [m]", lo=0.05),
-        Param("H", 0.4, "water depth [m]", lo=0.02),
+        Param("W", 0.75, "tank width [m]", lo=0.05, hi=1e4),
+        Param("H", 0.4, "water depth [m]", lo=0.02, hi=1e4),
         Param("t_end", 0.02, "simulated end time [s]", lo=0.0),
         Param("output_dt", 0.002, "interval of ParaView frames [s]", lo=0.0),
         Param("sample_dt", 2e-5, "interval of samples [s]", lo=0.0),
@@ -104,6 +104,9 @@ class CylinderDrop(Scene):
         if cfg["dx"] > lim:
             raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for the cylinder and the "
                               f"water; allowed: dx <= min(D, H)/8 = {lim!r}")
+        if cfg["V"] > 0 and cfg["drop_height"] != self.all_params()["drop_height"].default:
+            raise ConfigError(f"parameter 'drop_height': value {cfg['drop_height']!r} is not used when the entry "
+                              f"speed V = {cfg['V']!r} m/s is given; allowed: one of V > 0 or drop_height")
         u = self.speed(cfg)
         if cfg["c0"] < 5.0 * u:  # the threshold of the dam break's and the waves' checks
             raise ConfigError(f"parameter 'c0': value {cfg['c0']!r} m/s is below 5 x the entry speed "
@@ -209,7 +212,10 @@ class CylinderDropRigid(CylinderDrop):
     name = "cylinder-drop-rigid"
     summary = "rigid cylinder at constant speed into water: slamming coefficient vs von Karman, Wagner, Campbell-Weynberg"
     rigid = True
-    params = tuple(p for p in CylinderDrop.params if p.name not in ("t_end", "output_dt")) + (
+    #: the elastic ring's parameters are not this scene's (a rigid hull at a prescribed speed):
+    #: a --set of one is refused by name instead of being recorded and ignored
+    params = tuple(p for p in CylinderDrop.params
+                   if p.name not in ("t_end", "output_dt", "E", "nu", "rotary_scale")) + (
         Param("t_end", 0.0075, "simulated end time [s] (V t_end = 0.108 D at 4.43 m/s: covers s <= 0.1 D)", lo=0.0),
         Param("output_dt", 0.001, "interval of ParaView frames [s]", lo=0.0),
     )

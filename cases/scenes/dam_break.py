@@ -37,7 +37,7 @@ from fluid.particles import Kind
 from fluid.solver import FluidSolver
 
 from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
-from ..scene import ConfigError, Param, Scene
+from ..scene import ConfigError, Param, Scene, check_whole_cells
 
 
 #: Martin & Moyce 1952, n^2 = 2, a = 2.25 in: T = t sqrt(2 g/a) and Z = x_front/a
@@ -59,9 +59,11 @@ class DamBreak(Scene):
     report_values = (0.05715 / 10, 0.05715 / 20, 0.05715 / 40)
 
     def check(self, cfg):
-        if cfg["dx"] > cfg["a"] / 4:
-            raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for a = {cfg['a']!r} m; "
-                              f"allowed: dx <= a/4 = {cfg['a'] / 4!r}")
+        a = cfg["a"]
+        lengths = {"a": a, "length x a": cfg["length"] * a}
+        if self.dim == 3:
+            lengths["width x a"] = cfg["width"] * a
+        check_whole_cells(cfg["dx"], lengths, min_cells=4)
         u = math.sqrt(2 * 9.81 * 2 * cfg["a"])
         if cfg["c0"] < 5 * u:
             raise ConfigError(f"parameter 'c0': value {cfg['c0']!r} m/s is below 5 x the front speed "

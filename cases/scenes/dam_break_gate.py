@@ -52,15 +52,15 @@ class DamBreakGate(Scene):
     name = "dam-break-gate"
     summary = "2D dam break through an elastic rubber gate (Antoci et al. 2007): gate tip displacement"
     params = (
-        Param("A", 0.1, "water column width [m]", lo=0.01),
-        Param("Hw", 0.14, "water column height [m]", lo=0.01),
+        Param("A", 0.1, "water column width [m]", lo=0.01, hi=100.0),
+        Param("Hw", 0.14, "water column height [m]", lo=0.01, hi=100.0),
         Param("L_gate", 0.079, "height of the clamped end of the gate above the floor [m]", lo=0.005),
         Param("t_gate", 0.005, "gate thickness [m]", lo=1e-4),
         Param("clearance", 0.001, "gap between the gate's free end and the floor [m]", lo=0.0),
-        Param("tank", 0.5, "length of the dry tank downstream of the gate [m]", lo=0.05),
-        Param("E", 12e6, "gate Young's modulus [Pa]", lo=1.0),
+        Param("tank", 0.5, "length of the dry tank downstream of the gate [m]", lo=0.05, hi=1e4),
+        Param("E", 12e6, "gate Young's modulus [Pa]", lo=1.0, hi=1e13),
         Param("nu", 0.4, "gate Poisson ratio [-]", lo=0.0, hi=0.49),
-        Param("rho_s", 1100.0, "gate density [kg/m^3]", lo=1.0),
+        Param("rho_s", 1100.0, "gate density [kg/m^3]", lo=1.0, hi=1e5),
         Param("plane_strain", True, "plane-strain bending stiffness E t^3 / (12 (1 - nu^2)) of a wide plate; "
               "false: plane stress E t^3 / 12 (19 % softer at nu = 0.4)"),
         Param("flat_end", True, "the gate's free end is cut square at its end node (contact thickness "
@@ -73,6 +73,11 @@ class DamBreakGate(Scene):
     report_overrides = {"output_dt": 0.0}
 
     def check(self, cfg):
+        for name in ("A", "Hw"):  # the build rounds the column to whole cells, at least 4 of them
+            if round(cfg[name] / cfg["dx"]) < 4:
+                raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} leaves {round(cfg[name] / cfg['dx'])} "
+                                  f"cell(s) across {name} = {cfg[name]!r} m; allowed: dx <= {name}/4 = "
+                                  f"{cfg[name] / 4!r}")
         if cfg["L_gate"] - cfg["clearance"] < 4 * cfg["dx"]:
             raise ConfigError("parameter 'dx': the gate needs at least 4 elements; allowed: dx <= (L_gate - clearance) / 4")
         if cfg["L_gate"] >= cfg["Hw"]:

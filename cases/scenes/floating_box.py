@@ -59,7 +59,7 @@ from numba import njit
 from structure import Structure, StructureMesh
 
 from ..fluid_model import fluid_config, fluid_params, new_particles, particles_frame
-from ..scene import ConfigError, Frame, Param, Scene
+from ..scene import ConfigError, Frame, Param, Scene, check_whole_cells
 
 
 def box_mesh(x0, y0, B, Hb, ds):
@@ -236,14 +236,14 @@ class FloatingBox(Scene):
     name = "floating-box"
     summary = "2D rigid box floating in a tank: draft vs Archimedes, heave period vs added-mass formula"
     params = (
-        Param("W", 2.0, "tank width [m]", lo=0.1),
+        Param("W", 2.0, "tank width [m]", lo=0.1, hi=1e4),
         Param("sponge", 0.5, "length of the sponge layer at each end of the tank [m]; 0: off", lo=0.0),
         Param("sponge_rate", 20.0, "damping rate lambda_max at the wall end of a sponge [1/s]", lo=0.0),
         Param("fit_periods", 2.5, "heave fit window, in reference periods T_n [-]", lo=0.5),
-        Param("H", 0.3, "still water depth [m]", lo=0.02),
+        Param("H", 0.3, "still water depth [m]", lo=0.02, hi=1e4),
         Param("B", 0.2, "box beam [m]", lo=0.01),
         Param("Hb", 0.1, "box height [m]", lo=0.01),
-        Param("rho_b", 500.0, "box density [kg/m^3]", lo=1.0),
+        Param("rho_b", 500.0, "box density [kg/m^3]", lo=1.0, hi=1e5),
         Param("d0_factor", 0.5, "initial draft / equilibrium draft [-] (rounded to the lattice)", lo=0.0, hi=1.9),
         Param("contact_damping", 0.0, "contact damping zeta [-]", lo=0.0, hi=2.0),
         Param("completion", False, "fill the fluid kernel behind the hull with virtual points "
@@ -260,6 +260,7 @@ class FloatingBox(Scene):
             raise ConfigError(f"parameter 'rho_b': value {cfg['rho_b']!r} sinks the box; allowed: < 1000 kg/m^3")
         if cfg["B"] > 0.8 * cfg["W"]:
             raise ConfigError("parameter 'B': the box must be narrower than 0.8 W")
+        check_whole_cells(cfg["dx"], {"W": cfg["W"], "H": cfg["H"]}, min_cells=4)
         if cfg["dx"] > cfg["B"] / 4 or cfg["dx"] > cfg["H"] / 4:
             lim = min(cfg["B"], cfg["H"]) / 4
             raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for the box and the water; "

@@ -30,26 +30,23 @@ from fluid.kernels import KERNELS
 from fluid.solver import FluidSolver
 
 from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
-from ..scene import Param, Scene
+from ..scene import Param, Scene, check_whole_cells
 
 
 class Hydrostatic(Scene):
     name = "hydrostatic"
     summary = "2D tank at rest from a hydrostatic start: floor pressure, spurious speed, level"
     params = (
-        Param("H", 0.5, "water depth [m]", lo=1e-3),
-        Param("W", 1.0, "tank width [m]", lo=1e-3),
+        Param("H", 0.5, "water depth [m]", lo=1e-3, hi=1e4),
+        Param("W", 1.0, "tank width [m]", lo=1e-3, hi=1e5),
         Param("t_end", 2.0, "simulated end time [s]", lo=0.0),
         Param("output_dt", 0.1, "interval of ParaView frames [s]", lo=0.0),
         Param("sample_dt", 0.01, "interval of gauge samples [s]", lo=0.0),
     ) + fluid_params(dx=0.02, c0=25.0, alpha=0.1, delta=0.1, kernel="wendland", h_factor=2.0)
-    report_values = (0.04, 0.02, 0.01)
+    report_values = (0.05, 0.025, 0.0125)
 
     def check(self, cfg):
-        if cfg["dx"] > cfg["H"] / 4:
-            from ..scene import ConfigError
-            raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for H = {cfg['H']!r} m; "
-                              f"allowed: dx <= H/4 = {cfg['H'] / 4!r}")
+        check_whole_cells(cfg["dx"], {"H": cfg["H"], "W": cfg["W"]}, min_cells=4)
 
     def build(self, cfg):
         dx, H, W = cfg["dx"], cfg["H"], cfg["W"]

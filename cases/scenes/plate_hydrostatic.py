@@ -42,7 +42,7 @@ from fluid.solver import FluidSolver
 from structure import BeamSection, Material, Structure, StructureMesh
 
 from ..fluid_model import fluid_config, fluid_params, new_particles
-from ..scene import ConfigError, Param, Scene
+from ..scene import ConfigError, Param, Scene, check_whole_cells
 from .floating_box import CoupledModel
 
 
@@ -74,12 +74,12 @@ class PlateHydrostatic(Scene):
     name = "plate-hydrostatic"
     summary = "water column on a clamped elastic plate: mid-span deflection vs -6.86e-5 m"
     params = (
-        Param("L", 1.0, "plate span = water width [m]", lo=0.1),
-        Param("Hw", 2.0, "water height [m]", lo=0.1),
-        Param("h", 0.05, "plate thickness [m]", lo=1e-3),
-        Param("E", 67.5e9, "plate Young's modulus [Pa]", lo=1e3),
+        Param("L", 1.0, "plate span = water width [m]", lo=0.1, hi=1e3),
+        Param("Hw", 2.0, "water height [m]", lo=0.1, hi=1e3),
+        Param("h", 0.05, "plate thickness [m]", lo=1e-3, hi=100.0),
+        Param("E", 67.5e9, "plate Young's modulus [Pa]", lo=1e3, hi=1e13),
         Param("nu", 0.34, "plate Poisson ratio [-]", lo=0.0, hi=0.49),
-        Param("rho_s", 2700.0, "plate density [kg/m^3]", lo=1.0),
+        Param("rho_s", 2700.0, "plate density [kg/m^3]", lo=1.0, hi=1e5),
         Param("n_elements", 10, "beam elements along the span", lo=2, hi=400),
         Param("rotary_scale", 16.0, "mass scaling of the beam's rotary inertia (the static answer does not "
               "depend on it; it raises the structure's stable dt)", lo=1.0, hi=1e4),
@@ -101,10 +101,15 @@ class PlateHydrostatic(Scene):
     report_overrides = {"output_dt": 0.0}
 
     def check(self, cfg):
-        lim = min(cfg["L"], cfg["Hw"]) / 4
-        if cfg["dx"] > lim:
-            raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for the water column; "
-                              f"allowed: dx <= min(L, Hw)/4 = {lim!r}")
+        check_whole_cells(cfg["dx"], {"L": cfg["L"], "Hw": cfg["Hw"]}, min_cells=4)
+        if cfg["wall_speed"] > 0 and cfg["walls"] != "faces":
+            raise ConfigError(f"parameter 'wall_speed': value {cfg['wall_speed']!r} moves a wall of structure "
+                              f"faces, and walls = {cfg['walls']!r}; allowed: 0, or walls = 'faces'")
+        if cfg["wall_speed"] * cfg["t_end"] > cfg["L"] / 2:
+            raise ConfigError(f"parameter 'wall_speed': value {cfg['wall_speed']!r} m/s moves the wall "
+                              f"{cfg['wall_speed'] * cfg['t_end']:.6g} m by t_end = {cfg['t_end']!r} s, more than "
+                              f"half the span L = {cfg['L']!r} m; allowed: wall_speed <= L / (2 t_end) = "
+                              f"{cfg['L'] / (2 * cfg['t_end']) if cfg['t_end'] > 0 else math.inf:.6g}")
         if cfg["n_elements"] % 2:
             raise ConfigError(f"parameter 'n_elements': value {cfg['n_elements']!r} puts no node at mid-span "
                               f"(the deflection metric is the mid-span one); allowed: an even number in [2, 400]")

@@ -33,11 +33,11 @@ class RingScene(Scene):
     params = (
         Param("n_elements", 232, "number of beam elements around the ring (232: 4.1 mm, the paper's size)",
               lo=12, hi=4096),
-        Param("D", 0.306, "outer diameter [m]", lo=1e-3),
+        Param("D", 0.306, "outer diameter [m]", lo=1e-3, hi=100.0),
         Param("wall", 0.003, "wall thickness [m]", lo=1e-5),
-        Param("E", 75e9, "Young's modulus [Pa]", lo=1.0),
+        Param("E", 75e9, "Young's modulus [Pa]", lo=1.0, hi=1e13),
         Param("nu", 0.34, "Poisson ratio [-]", lo=-0.99, hi=0.49),
-        Param("rho", 2700.0, "density [kg/m^3]", lo=1e-3),
+        Param("rho", 2700.0, "density [kg/m^3]", lo=1e-3, hi=1e5),
         Param("V", 0.01, "amplitude of the initial radial velocity of each mode [m/s]", lo=1e-9, hi=10.0),
         Param("rotary_scale", 1.0, "scale of the lumped rotary inertia [-] (16: dt set by the axial "
               "frequency, 2.4x larger at 4.1 mm, mode errors < 0.1 %)", lo=1.0, hi=1e6),
@@ -83,7 +83,7 @@ class RingScene(Scene):
                     "d_vertical": float((st.x[top, 1] - st.x[0, 1]) - (st.X0[top, 1] - st.X0[0, 1])),
                     "stress_bottom": float(g.stress()[0])}
 
-        model = StructureModel(s, gauges, n)
+        model = StructureModel(s, gauges, n, stops=(cfg["t_end"],))
         we, _ = s.modes(7)
         model.omega_eig = we
         model.element_size = 2 * R * math.sin(math.pi / n)

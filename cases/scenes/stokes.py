@@ -133,7 +133,7 @@ from fluid.wavemaker import WaveMaker, developed_start, quiet_ramp_time, twin_ra
 from structure import BeamSection, Material, Structure, StructureMesh
 
 from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
-from ..scene import ConfigError, Param, Scene
+from ..scene import ConfigError, Param, Scene, check_whole_cells
 from .floating_box import CoupledModel
 
 G = 9.81
@@ -166,9 +166,9 @@ class StokesScene(Scene):
     def __init__(self):
         T = _deep_period(self.L_default)
         self.params = (
-            Param("H", self.H_default, "wave height [m]", lo=1e-6),
-            Param("L", self.L_default, "wave length = tank length (periodic) [m]", lo=1e-6),
-            Param("depth", self.depth_default, "tank depth below the still-water level [m]", lo=1e-6),
+            Param("H", self.H_default, "wave height [m]", lo=1e-6, hi=1e3),
+            Param("L", self.L_default, "wave length = tank length (periodic) [m]", lo=1e-6, hi=1e5),
+            Param("depth", self.depth_default, "tank depth below the still-water level [m]", lo=1e-6, hi=1e4),
             Param("deep", True, "deep-water Stokes theory (the paper's); false: finite depth "
                   "water_depth"),
             Param("amplitude_dispersion", True, "deep water: drive and start the wave at Stokes' "
@@ -229,12 +229,7 @@ class StokesScene(Scene):
         if cfg["H"] / dx < 2.0:
             raise ConfigError(f"parameter 'dx': value {dx!r} is too coarse for H = {cfg['H']!r} m; "
                               f"allowed: dx <= H/2 = {cfg['H'] / 2!r}")
-        for name in self.whole_cells:
-            n = cfg[name] / dx
-            if abs(n - round(n)) > 1e-6:
-                raise ConfigError(f"parameter 'dx': value {dx!r} does not divide {name} = "
-                                  f"{cfg[name]!r} m into whole cells ({n:.6g}); allowed: "
-                                  f"{name}/dx a whole number")
+        check_whole_cells(dx, {name: cfg[name] for name in self.whole_cells})
         if cfg["L"] / dx < 16:
             raise ConfigError(f"parameter 'dx': value {dx!r}; allowed: dx <= L/16 = {cfg['L'] / 16!r}")
         wave = self.wave(cfg)
@@ -293,6 +288,11 @@ class StokesScene(Scene):
     def window(self, cfg, wave) -> tuple[float, float]:
         t0 = 0.0 if cfg["developed"] else self.t_ramp(cfg, wave) + wave.T
         return t0, cfg["t_end"]
+
+    def metrics_from(self, cfg) -> float:
+        """Two periods into the window: the heights and periods need whole waves at the gauges."""
+        wave = self.wave(cfg)
+        return self.window(cfg, wave)[0] + 2.0 * wave.T
 
     # -- build ------------------------------------------------------------------------------
     def wave_floor(self, cfg, wave, P, fc, dim):

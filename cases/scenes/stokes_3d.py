@@ -86,7 +86,7 @@ class Stokes3D(StokesScene):
         self.params = self.params + (
             Param("heading", 45.0, "wave heading, from +x towards +y [degrees]", lo=-180.0, hi=180.0),
             Param("width", self.L_default, "periodic length across a heading along x or y [m]",
-                  lo=1e-6),
+                  lo=1e-6, hi=1e5),
         )
 
     def direction(self, cfg):

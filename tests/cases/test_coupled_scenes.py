@@ -298,5 +298,12 @@ def test_cylinder_drop_refuses_what_its_solvers_would_fail_on(name):
                                           r"allowed: c0 >= 22.1"):
         sc.resolve({"c0": 0.001})
     sc.resolve({"c0": 22.2})
-    with pytest.raises(ConfigError, match=r"'rotary_scale': value 1000000000.0 is out of range"):
-        sc.resolve({"rotary_scale": 1e9})
+    if name == "cylinder-drop":
+        with pytest.raises(ConfigError, match=r"'rotary_scale': value 1000000000.0 is out of range"):
+            sc.resolve({"rotary_scale": 1e9})
+        with pytest.raises(ConfigError, match=r"'drop_height': value 2.0 is not used when the entry speed"):
+            sc.resolve({"V": 3.0, "drop_height": 2.0})
+    else:  # a rigid hull: the ring's elastic parameters are not the scene's (they were ignored)
+        for key in ("E", "nu", "rotary_scale"):
+            with pytest.raises(ConfigError, match=f"has no parameter '{key}'"):
+                sc.resolve({key: 1.0})
