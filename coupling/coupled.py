@@ -88,12 +88,32 @@ def _fluid_mass_max(m, kind, n) -> float:
     return out
 
 
+def _check_sides(fluid_solver, structure, contact) -> None:
+    """The two solvers and the contact settings agree (ValueError naming the field): a
+    structure not finalized, a 3D structure beside a 2D fluid or a contact given as a dict
+    failed deep inside with AttributeError or ZeroDivisionError."""
+    if not getattr(structure, "finalized", False):
+        raise ValueError("Coupled: field 'structure' is not finalized; allowed: a Structure after "
+                         "finalize() (its masses and stable step exist only then)")
+    fdim = getattr(getattr(fluid_solver, "cfg", None), "dim", None)
+    if fdim is not None and fdim != structure.dim:
+        raise ValueError(f"Coupled: field 'structure' is {structure.dim}D and the fluid {fdim}D; allowed: "
+                         f"both of one dimension")
+    if contact is not None and not isinstance(contact, ContactConfig):
+        raise ValueError(f"Coupled: field 'contact' = {contact!r}; allowed: None or a ContactConfig "
+                         f"(ContactConfig(**settings))")
+
+
 def _check_inputs(names, two_sided, dt_max) -> None:
     """Coupled's own arguments (ValueError naming the field, its value and the allowed range),
     before any rank exchanges anything (every rank gets the same arguments and stops alike)."""
     if not names or not all(isinstance(nm, str) for nm in names):
         raise ValueError(f"Coupled: field 'face_sets' = {names!r}; allowed: a face set name or a non-empty "
                          f"list of names")
+    flags = list(two_sided) if isinstance(two_sided, (list, tuple, np.ndarray)) else [two_sided]
+    if not all(isinstance(t, (bool, np.bool_)) for t in flags):
+        raise ValueError(f"Coupled: field 'two_sided' = {two_sided!r}; allowed: True, False or one bool per "
+                         f"face set")
     if isinstance(two_sided, (list, tuple, np.ndarray)) and len(two_sided) != len(names):
         raise ValueError(f"Coupled: field 'two_sided' = {list(two_sided)!r} ({len(two_sided)} entries for "
                          f"{len(names)} face sets {names!r}); allowed: a bool or one bool per face set")
@@ -103,6 +123,10 @@ def _check_inputs(names, two_sided, dt_max) -> None:
         d = math.nan
     if not d > 0:     # nan too (min() would drop it silently)
         raise ValueError(f"Coupled: field 'dt_max' = {dt_max!r}; allowed: a number > 0 [s] (inf: no cap)")
+
+
+#: the most structure sub-steps one fluid step may take (StructureSide.solve)
+MAX_SUBSTEPS = 10_000
 
 
 class StructureSide:
@@ -156,6 +180,12 @@ class StructureSide:
             K = None          # impulse sub-cycling: F^n held over the window
         hmax = self.substep_limit(K) if self.subcycle else math.inf
         k = 1 if not math.isfinite(hmax) else max(1, math.ceil(dt / hmax * (1.0 - 1e-12)))
+        if k > MAX_SUBSTEPS:  # a structure far stiffer or lighter than the fluid step can carry:
+            # the loop below would run for hours, or (E = 1e300) for ever
+            raise ContactStabilityError(
+                f"coupling: the structure's stable step {hmax:.3e} s is {dt / hmax:.3g} times shorter than "
+                f"the fluid's {dt:.3e} s at t = {s.t:.6g} s; allowed: at most {MAX_SUBSTEPS} sub-steps per "
+                f"fluid step (a softer or heavier structure, longer elements, or a smaller fluid dx)")
         h = dt / k
         Kd = K.reshape(-1, 3, 3)[:, :d, :d] if K is not None else None
         live = None if Kd is None else np.abs(Kd).reshape(len(Kd), -1).max(axis=1) > 0
@@ -313,6 +343,7 @@ class Coupled:
                  decompose: bool | None = None, parallel: dict | None = None):
         names = [face_sets] if isinstance(face_sets, str) else list(face_sets)
         _check_inputs(names, two_sided, dt_max)
+        _check_sides(fluid_solver, structure, contact)
         self.tr = transport or InMemoryTransport()
         decompose = self.decompose_default if decompose is None else decompose
         tr = self.tr

@@ -51,8 +51,11 @@ class Airbag:
             raise StructureInputError(f"{own}: field 'mode' = {mode!r}; allowed: 'isothermal', 'adiabatic'")
         self.mode = mode
         self.T_inflow = self.T if T_inflow is None else check_range(own, "T_inflow", T_inflow, 0.0, None, lo_open=True)
+        if mass_flow is not None and not callable(mass_flow):
+            raise StructureInputError(f"{own}: field 'mass_flow' = {mass_flow!r}; allowed: None or a function "
+                                      f"of the time t [s] giving kg/s")
         self.mass_flow = mass_flow if mass_flow is not None else (lambda t: 0.0)
-        self._m0 = m0
+        self._m0 = None if m0 is None else check_range(own, "m0", m0, 0.0, None, lo_open=True)
         self.m = math.nan
         self.V = math.nan
         self.area = math.nan

@@ -12,6 +12,19 @@ from .sections import StructureInputError
 _DIM_OF_CELL = {"line": 1, "triangle": 2}
 
 
+def _indices(what: str, a) -> np.ndarray:
+    """``a`` as int64 node indices; a float that is not a whole number is refused (it used to be
+    cut to an integer without a word)."""
+    arr = np.asarray(a)
+    if arr.size and arr.dtype.kind == "f":
+        if not (np.isfinite(arr).all() and (arr == np.round(arr)).all()):
+            raise StructureInputError(f"StructureMesh: {what} has the index {float(arr[arr != np.round(arr)].ravel()[0])!r}; "
+                                      f"allowed: whole node numbers")
+    elif arr.size and arr.dtype.kind not in "iub":
+        raise StructureInputError(f"StructureMesh: {what} is of type {arr.dtype}; allowed: whole node numbers")
+    return np.ascontiguousarray(arr, dtype=np.int64)
+
+
 @dataclass
 class StructureMesh:
     """points (n, dim) with dim 2 or 3; ``cells`` {meshio cell type: (ne, k) int};
@@ -29,9 +42,13 @@ class StructureMesh:
         if self.points.ndim != 2 or self.points.shape[1] not in (2, 3):
             raise StructureInputError(f"StructureMesh: field 'points' has shape {self.points.shape}; "
                                       f"allowed: (n, 2) or (n, 3)")
+        if not np.isfinite(self.points).all():
+            bad = int(np.flatnonzero(~np.isfinite(self.points).all(axis=1))[0])
+            raise StructureInputError(f"StructureMesh: field 'points' has node {bad} at "
+                                      f"{self.points[bad].tolist()}; allowed: finite coordinates [m]")
         n = self.points.shape[0]
         for kind, c in list(self.cells.items()):
-            c = np.ascontiguousarray(c, dtype=np.int64)
+            c = _indices(f"cells '{kind}'", c)
             self.cells[kind] = c
             if c.size and (c.min() < 0 or c.max() >= n):
                 raise StructureInputError(f"StructureMesh: cells '{kind}' reference node {int(c.max())}; "
@@ -40,12 +57,17 @@ class StructureMesh:
             self.node_sets[name] = self._check_nodes(f"node set '{name}'", s)
         k = 2 if self.dim == 2 else 3
         for name, f in list(self.face_sets.items()):
-            f = np.ascontiguousarray(f, dtype=np.int64).reshape(-1, k)
+            f = _indices(f"face set '{name}'", f)
+            if (f.ndim == 2 and f.shape[1] != k) or f.ndim > 2 or f.size % k:
+                raise StructureInputError(
+                    f"StructureMesh: face set '{name}' has shape {f.shape}; allowed: (nf, {k}) "
+                    f"({'segments of 2 nodes in 2D' if k == 2 else 'triangles of 3 nodes in 3D'})")
+            f = np.ascontiguousarray(f.reshape(-1, k))
             self._check_nodes(f"face set '{name}'", f.ravel())
             self.face_sets[name] = f
 
     def _check_nodes(self, what, s):
-        s = np.asarray(s, dtype=np.int64).ravel()
+        s = _indices(what, s).ravel()
         n = self.points.shape[0]
         if s.size and (s.min() < 0 or s.max() >= n):
             bad = s[(s < 0) | (s >= n)][0]
@@ -118,12 +140,21 @@ class StructureMesh:
     def line(n: int, L: float, dim: int = 2, direction=None) -> "StructureMesh":
         """n straight elements from the origin along ``direction`` (default x), length L.
         Node sets 'start', 'end', 'all'."""
-        if int(n) < 1:
-            raise StructureInputError(f"StructureMesh.line: field 'n' = {n}; allowed: >= 1")
+        if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
+            raise StructureInputError(f"StructureMesh.line: field 'n' = {n!r}; allowed: a whole number >= 1")
+        if dim not in (2, 3):
+            raise StructureInputError(f"StructureMesh.line: field 'dim' = {dim!r}; allowed: 2 or 3")
+        if not (np.isfinite(L) and L > 0):
+            raise StructureInputError(f"StructureMesh.line: field 'L' = {L!r}; allowed: a length > 0 [m]")
         d = np.zeros(dim)
         d[0] = 1.0
         if direction is not None:
-            d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+            d = np.asarray(direction, dtype=float)
+            norm = np.linalg.norm(d) if d.shape == (dim,) else 0.0
+            if d.shape != (dim,) or not (np.isfinite(norm) and norm > 0):
+                raise StructureInputError(f"StructureMesh.line: field 'direction' = {np.asarray(direction).tolist()}; "
+                                          f"allowed: {dim} finite components, not all zero")
+            d = d / norm
         s = np.linspace(0.0, L, n + 1)
         pts = s[:, None] * d[None, :]
         conn = np.column_stack([np.arange(n), np.arange(1, n + 1)])

@@ -222,8 +222,9 @@ class Structure:
     def add_shells(self, section: ShellSection, conn=None, name: str = "shells"):
         self._check_open()
         if self.dim != 3:
-            raise StructureInputError("Structure.add_shells: shells need a 3D mesh; use beams with "
-                                      "plane_strain=True for a 2D wall")
+            raise StructureInputError("Structure.add_shells: shells need a 3D mesh (a flat plate read from "
+                                      "a file at z = 0 is read as 2D: StructureMesh.read(path, dim=3)); "
+                                      "use beams with plane_strain=True for a 2D wall")
         g = ShellGroup(self._elements(conn, "triangle"), self.X0, section, name)
         self.groups.append(g)
         return g
@@ -284,6 +285,9 @@ class Structure:
         if kind not in ("displacement", "velocity"):
             raise StructureInputError(f"Structure.prescribe: field 'kind' = {kind!r}; allowed: "
                                       f"'displacement', 'velocity'")
+        if not callable(fn):
+            raise StructureInputError(f"Structure.prescribe: field 'fn' = {fn!r}; allowed: a function of "
+                                      f"the time t [s] (e.g. lambda t: 0.01 * t)")
         d = self._dof_index(dofs)
         if kind == "displacement" and self.dim == 3 and any(i >= 3 for i in d):
             raise StructureInputError("Structure.prescribe: 3D rotations can be prescribed as 'velocity' only")
@@ -296,6 +300,9 @@ class Structure:
     def add_load(self, nodes, force, fn: Callable[[float], float] | None = None):
         """Nodal load: ``force`` (ndn components per node, or dim for forces only) times
         fn(t) (default 1), added to the external forces."""
+        if fn is not None and not callable(fn):
+            raise StructureInputError(f"Structure.add_load: field 'fn' = {fn!r}; allowed: None or a function "
+                                      f"of the time t [s] scaling the force")
         f = np.zeros(self.ndn)
         force = np.asarray(force, dtype=float).ravel()
         if force.size not in (self.dim, self.ndn):
@@ -363,6 +370,11 @@ class Structure:
         self._check_open()
         nodes = self._sel(nodes)
         if ref_node is not None:
+            n = self.mesh.n_nodes
+            if (not isinstance(ref_node, (int, np.integer)) or isinstance(ref_node, bool)
+                    or not 0 <= ref_node < n):
+                raise StructureInputError(f"Structure.add_rigid_body: field 'ref_node' = {ref_node!r}; "
+                                          f"allowed: a node number in 0..{n - 1}")
             nodes = np.unique(np.append(nodes, int(ref_node)))
         for b in self.rigid_bodies:
             if np.intersect1d(b.nodes, nodes).size:
@@ -544,7 +556,8 @@ class Structure:
                 w = float(self._omega_e.max())
                 beta = self._beta_max()
                 xi = 0.5 * beta * w
-                self._stable = self.safety * 2.0 / w * (math.sqrt(1.0 + xi * xi) - xi)
+                # sqrt(1 + xi^2) - xi without the cancellation at large xi (it gave 0 at beta 1e4)
+                self._stable = self.safety * 2.0 / w / (math.hypot(1.0, xi) + xi)
         return self._stable
 
     def _beta_max(self) -> float:
@@ -796,9 +809,14 @@ class Structure:
         ARPACK took 13,000 iterations (30-90 s) and left the rigid modes at 2 rad/s (now 0.4 s
         and 0). Much smaller shifts make the factorisation near singular (1e-12: the 232-element
         ring's n = 2 pair split by 8e-8); at 232 elements the frequencies move by 3e-10."""
+        if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
+            raise StructureInputError(f"Structure.modes: field 'k' = {k!r}; allowed: a whole number >= 1")
         K = self.stiffness_matrix()
         M = self.mass_vector()
         fr = self.free_dofs()
+        if fr.size < 2:
+            raise StructureInputError(f"Structure.modes: {fr.size} free DOF(s) (every other one fixed or "
+                                      f"prescribed); allowed: at least 2 free DOFs")
         s = 1.0 / np.sqrt(M[fr])
         A = (sp.diags(s) @ K[fr][:, fr] @ sp.diags(s)).tocsc()
         k = int(min(k, fr.size - 1))

@@ -146,3 +146,30 @@ def test_fluid_instability_stops_every_rank(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "unstable" and "injected instability" in summary["message"]
     assert (out / "last_good.npz").exists()
+
+
+def test_coupled_refuses_mismatched_sides_before_any_exchange():
+    """An unfinalized structure (AttributeError 'm_nodal'), a 3D structure beside a 2D fluid
+    (ZeroDivisionError in the contact), a contact given as a dict and two_sided='yes' (taken as
+    true): each refused by name before anything is built."""
+    from types import SimpleNamespace
+
+    from coupling.coupled import Coupled
+    from structure import BeamSection, Material, Structure, StructureMesh
+    fluid = SimpleNamespace(cfg=SimpleNamespace(dim=2))
+
+    def beam(dim=2, finalize=True):
+        s = Structure(StructureMesh.line(4, 1.0, dim=dim))
+        s.add_beams(BeamSection.rectangle(Material(210e9, 0.3, 7850.0), 0.02, 0.02))
+        s.fix("start")
+        if finalize:
+            s.finalize()
+        return s
+    with pytest.raises(ValueError, match="'structure' is not finalized"):
+        Coupled(fluid, beam(finalize=False), "all")
+    with pytest.raises(ValueError, match="'structure' is 3D and the fluid 2D"):
+        Coupled(fluid, beam(dim=3), "all")
+    with pytest.raises(ValueError, match="'contact' = {'speed': 1}"):
+        Coupled(fluid, beam(), "all", contact={"speed": 1})
+    with pytest.raises(ValueError, match="'two_sided' = 'yes'"):
+        Coupled(fluid, beam(), "all", two_sided="yes")

@@ -83,3 +83,34 @@ def test_mpi_two_ranks_sample_the_moving_structure(runs, name):
         e = c2["energy.csv"]
         assert {"structure_kinetic", "structure_internal", "structure_gravity"} <= set(e)
         assert np.max(e["structure_internal"]) > 0
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("name, args", [
+    ("cantilever", ["--set", "n_elements=4", "--t-end", "0.05"]),
+    ("ring", ["--set", "n_elements=58", "--t-end", "0.002"]),
+])
+def test_mpi_structure_alone_gives_the_one_process_summary(tmp_path, name, args):
+    """A structure alone runs whole on every rank and rank 0 records it; the metrics used to be
+    computed on every rank from series only rank 0 holds (KeyError 'gauges.csv' on rank 1, no
+    summary)."""
+    if not os.path.exists(MPIEXEC):
+        pytest.skip("no mpiexec")
+    env = dict(os.environ, PYTHONPATH=ROOT, NUMBA_NUM_THREADS="1", OMP_WAIT_POLICY="PASSIVE")
+    summaries = []
+    for n in (1, 2):
+        out = tmp_path / f"n{n}"
+        cmd = [sys.executable, "-m", "cases", "run", name, *args, "--set", "output_dt=0",
+               "--set", "progress_s=0", "--out", str(out)]
+        if n > 1:
+            cmd = [MPIEXEC, "-n", str(n)] + cmd
+        r = subprocess.run(cmd, env=env, cwd=ROOT, timeout=120, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr[-3000:]
+        summaries.append(json.loads((out / "summary.json").read_text()))
+        assert not list(out.glob("*.tmp"))
+    s1, s2 = summaries
+    assert s1["status"] == s2["status"] == "completed" and s1["steps"] == s2["steps"] > 0
+    assert sorted(s1["metrics"]) == sorted(s2["metrics"]) and len(s1["metrics"]) >= 3
+    for k, v in s1["metrics"].items():  # the eigen-solves (ARPACK) agree to their tolerance
+        w = s2["metrics"][k]
+        assert (v is None and w is None) or w == pytest.approx(v, rel=1e-6, abs=1e-12), k

@@ -183,3 +183,57 @@ def test_load_state_needs_a_finalized_model():
     s.add_beams(BeamSection.rectangle(Material(1e9, 0.3, 1000.0), 0.01, 0.01))
     with pytest.raises(StructureInputError, match="load_state: call finalize"):
         s.load_state({"x": s.x})  # was AttributeError/KeyError deep inside
+
+
+def _beam(n=4):
+    s = Structure(StructureMesh.line(n, 1.0))
+    s.add_beams(BeamSection.rectangle(Material(210e9, 0.3, 7850.0), 0.02, 0.02))
+    return s
+
+
+@pytest.mark.parametrize("make, words", [
+    (lambda: StructureMesh([[0, 0], [np.nan, 0], [1, 0]], {"line": [[0, 1], [1, 2]]}), "node 1 at"),
+    (lambda: StructureMesh.line(4, np.nan), "'L' = nan"),
+    (lambda: StructureMesh.line(2, 1.0, direction=[0, 0]), "not all zero"),
+    (lambda: StructureMesh.line(2, 1.0, direction=[1, 0, 0]), "2 finite components"),
+    (lambda: StructureMesh.line(2.5, 1.0), "'n' = 2.5"),
+    (lambda: StructureMesh.ring(12, np.nan), "finite coordinates"),
+    (lambda: StructureMesh(np.zeros((3, 2)), {}, {}, {"f": [[0, 1, 2]]}), r"face set 'f' has shape \(1, 3\)"),
+    (lambda: StructureMesh(np.zeros((3, 2)), {"line": [[0.5, 1.2]]}), "the index 0.5"),
+    (lambda: StructureMesh(np.zeros((3, 2)), {}, {"a": [0.7]}), "node set 'a' has the index 0.7"),
+])
+def test_mesh_refuses_non_finite_points_and_non_integer_indices(make, words):
+    """NaN nodes failed in the eigen-solve of finalize ('Eigenvalues did not converge'), a zero
+    direction gave NaN points, a float index was cut to an integer without a word."""
+    with pytest.raises(StructureInputError, match=words):
+        make()
+
+
+def test_functions_and_nodes_are_checked_where_they_are_given():
+    """Not callable / out of range: refused at the call, not by a TypeError deep in advance()."""
+    s = _beam()
+    with pytest.raises(StructureInputError, match="'fn' = 5.0; allowed: a function"):
+        s.prescribe("end", "uy", 5.0)
+    with pytest.raises(StructureInputError, match="'fn' = 3.0; allowed: None or a function"):
+        s.add_load("end", [0.0, 1.0], fn=3.0)
+    for ref in (99, -1, 1.5):
+        with pytest.raises(StructureInputError, match=f"'ref_node' = {ref}; allowed: a node number in 0..4"):
+            s.add_rigid_body("all", ref_node=ref)
+    s.fix("start")
+    s.finalize()
+    with pytest.raises(StructureInputError, match="'k' = 0"):
+        s.modes(0)
+    w, _ = s.modes(2)
+    assert w[0] > 0
+    t = _beam(1)
+    t.fix("all")
+    t.finalize()
+    with pytest.raises(StructureInputError, match="0 free DOF"):
+        t.modes(2)
+    sph = StructureMesh.sphere(1.0, refine=1)
+    from structure.airbag import Airbag
+    for m0 in (0.0, -1.0, "x"):
+        with pytest.raises(StructureInputError, match="'m0'"):
+            Airbag(sph.face_sets["surface"], m0=m0)
+    with pytest.raises(StructureInputError, match="'mass_flow' = 0.1"):
+        Airbag(sph.face_sets["surface"], mass_flow=0.1)
