@@ -51,8 +51,27 @@ def box_walls(lo, hi, dx: float, dim: int, layers: int, open_top: bool = True,
             ext_lo[d] -= layers * dx
         else:
             ext_hi[d] += layers * dx
-    pts = lattice(ext_lo, ext_hi, dx, dim)
-    inside = np.ones(len(pts), dtype=bool)
-    for d in range(dim):
-        inside &= (pts[:, d] > lo[d]) & (pts[:, d] < hi[d])
-    return pts[~inside]
+    # the rows of the lattice over the extended box that lie outside the box, in that
+    # lattice's order, made slab by slab: the whole lattice (a dam break's tank holds 16 times
+    # its water) would be allocated only to be thrown away, past the solver's memory check
+    counts = [int(round((ext_hi[d] - ext_lo[d]) / dx)) for d in range(dim)]
+    axes = [ext_lo[d] + dx * (np.arange(counts[d]) + 0.5) for d in range(dim)]
+    within = [(axes[d] > lo[d]) & (axes[d] < hi[d]) for d in range(dim)]
+    index, blocks = [], []
+    for d in range(dim):  # slab d: outside along d, inside along every axis before it
+        sel = [np.flatnonzero(within[e]) if e < d else
+               np.flatnonzero(~within[e]) if e == d else np.arange(counts[e]) for e in range(dim)]
+        if any(len(k) == 0 for k in sel):
+            continue
+        grids = np.meshgrid(*sel, indexing="ij")
+        flat = np.zeros(grids[0].size, dtype=np.int64)
+        for e in range(dim):
+            flat = flat * counts[e] + grids[e].ravel()
+        index.append(flat)
+        blocks.append(np.column_stack([axes[e][grids[e].ravel()] for e in range(dim)]))
+    if not blocks:
+        return np.zeros((0, 3))
+    order = np.argsort(np.concatenate(index), kind="stable")
+    pts = np.zeros((order.size, 3))
+    pts[:, :dim] = np.concatenate(blocks)[order]
+    return pts

@@ -37,6 +37,14 @@ class Airbag:
         self.faces = np.ascontiguousarray(faces, dtype=np.int64)
         if self.faces.ndim != 2 or self.faces.shape[1] != 3 or self.faces.shape[0] < 4:
             raise StructureInputError(f"{own}: field 'faces' has shape {self.faces.shape}; allowed: (nf >= 4, 3)")
+        # a bag's volume is the divergence sum over its faces: it is the enclosed volume only if
+        # the surface is closed (every edge on two faces); an open one's depends on the origin
+        e = np.sort(self.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        _, counts = np.unique(e, axis=0, return_counts=True)
+        if (counts != 2).any():
+            raise StructureInputError(f"{own}: field 'faces' is not a closed surface ({int((counts == 1).sum())} "
+                                      f"edge(s) on one face only, {int((counts > 2).sum())} on more than two); "
+                                      f"allowed: a closed surface, every edge shared by two faces")
         # the bag's nodes and its faces in their local numbering (refresh: one face loop)
         self.nodes, inv = np.unique(self.faces, return_inverse=True)
         self._faces_local = np.ascontiguousarray(inv.reshape(self.faces.shape), dtype=np.int64)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import csv
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Callable
 
@@ -397,11 +398,12 @@ class Structure:
             f = self.mesh.face_sets[faces]
         else:
             f = np.asarray(faces)
-        bag = Airbag(f, name=name, **gas)
-        if bag.faces.min() < 0 or bag.faces.max() >= self.n_nodes:
-            bad = bag.faces[(bag.faces < 0) | (bag.faces >= self.n_nodes)][0]
+        fi = np.asarray(f, dtype=np.int64)
+        if fi.size and (fi.min() < 0 or fi.max() >= self.n_nodes):
+            bad = fi[(fi < 0) | (fi >= self.n_nodes)][0]
             raise StructureInputError(f"Structure.add_airbag '{name}': field 'faces' references node {int(bad)}; "
                                       f"allowed: 0..{self.n_nodes - 1}")
+        bag = Airbag(f, name=name, **gas)
         self.airbags.append(bag)
         return bag
 
@@ -792,8 +794,18 @@ class Structure:
         """Linear static displacement u (n * ndn) of K u = f on the free DOFs (others 0)."""
         K = self.stiffness_matrix()
         fr = self.free_dofs()
+        f = np.asarray(f, dtype=float).ravel()
+        if f.size != K.shape[0]:
+            raise StructureInputError(f"Structure.static_solve: field 'f' has {f.size} entries; allowed: "
+                                      f"{K.shape[0]} (n_nodes x {self.ndn} DOFs)")
         u = np.zeros(K.shape[0])
-        u[fr] = spla.spsolve(K[fr][:, fr].tocsc(), np.asarray(f, dtype=float)[fr])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", spla.MatrixRankWarning)
+            u[fr] = spla.spsolve(K[fr][:, fr].tocsc(), f[fr])
+        if not np.isfinite(u).all():
+            raise StructureInputError("Structure.static_solve: the stiffness is singular on the free DOFs "
+                                      "(the structure can move as a rigid body); allowed: enough fixed or "
+                                      "prescribed DOFs to hold it")
         return u
 
     def modes(self, k: int = 6):

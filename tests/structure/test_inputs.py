@@ -237,3 +237,23 @@ def test_functions_and_nodes_are_checked_where_they_are_given():
             Airbag(sph.face_sets["surface"], m0=m0)
     with pytest.raises(StructureInputError, match="'mass_flow' = 0.1"):
         Airbag(sph.face_sets["surface"], mass_flow=0.1)
+
+
+def test_an_open_airbag_surface_and_a_singular_static_solve_are_refused():
+    """An open surface's 'volume' depended on the origin (0.086 / 0.104 m^3 for one bag moved);
+    a static solve of an unsupported structure returned NaN with a warning only."""
+    from structure.airbag import Airbag
+    sph = StructureMesh.sphere(1.0, refine=1)
+    with pytest.raises(StructureInputError, match=r"not a closed surface \(\d+ edge\(s\) on one face only"):
+        Airbag(sph.face_sets["surface"][:-10])
+    Airbag(sph.face_sets["surface"])  # closed: accepted
+    s = _beam()
+    s.finalize()
+    with pytest.raises(StructureInputError, match="singular on the free DOFs"):
+        s.static_solve(np.ones(s.n_nodes * s.ndn))
+    s = _beam()
+    s.fix("start")
+    s.finalize()
+    with pytest.raises(StructureInputError, match="'f' has 3 entries"):
+        s.static_solve(np.ones(3))
+    assert np.isfinite(s.static_solve(np.ones(s.n_nodes * s.ndn))).all()
