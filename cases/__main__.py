@@ -128,10 +128,11 @@ def main(argv=None) -> int:
             out = Path(args.out or f"runs/report-{scene.name}")
             try:
                 rows = report(scene, values, _parse_sets(args.set), out, rerun=args.rerun)
-            except KeyboardInterrupt:
+            except KeyboardInterrupt as exc:
+                from .runner import Terminated
                 print(f"\ninterrupted: the finished runs in {out} are kept; the same command resumes "
                       f"(it reuses them)", file=sys.stderr)
-                return 130
+                return 143 if isinstance(exc, Terminated) else 130
             if not rows:
                 print(f"error: every run of the report failed (their summaries in {out} say why); "
                       f"no report written", file=sys.stderr)

@@ -34,8 +34,8 @@ from .scene import RUN_PARAMS, ConfigError, Scene
 
 RESTART_FILE = "restart.npz"
 #: the message of the summary written while a run is in progress (status "running")
-RUNNING = ("in progress; a run killed without a chance to write its record (SIGKILL, the system's "
-           "out-of-memory killer) leaves this")
+RUNNING = ("in progress, or stopped without writing its record: killed (SIGKILL, the system's "
+           "out-of-memory killer), or failed under mpiexec (the failing rank's message is on stderr)")
 
 
 class RunFailed(RuntimeError):
@@ -145,16 +145,22 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     # a restart into the folder of the run it continues keeps that run's ParaView frames; any
     # other folder (another run's, or a new one) gets only the frames written from now on
     same_run = state is not None and _continues_folder(out, saved, restart)
-    if root:
-        if out.exists() and not out.is_dir():
-            raise ConfigError(f"output folder {out} is an existing file, not a folder")
+    refused = None
+    if root:  # the folder, before the build: one that cannot be written into stops here
         try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ConfigError(f"cannot create the output folder {out}: {exc.strerror or exc}") from None
-        _check_writable(out)  # before the build: a folder nothing can be written into stops here
-        earlier = _earlier_files(out)  # what the earlier run in ``out`` wrote (its summary says)
-        (out / "summary.json").unlink(missing_ok=True)  # an earlier run's record is not this run's
+            if out.exists() and not out.is_dir():
+                raise ConfigError(f"output folder {out} is an existing file, not a folder")
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise ConfigError(f"cannot create the output folder {out}: {exc.strerror or exc}") from None
+            _check_writable(out)
+            earlier = _earlier_files(out)  # what the earlier run in ``out`` wrote (its summary says)
+        except ConfigError as exc:
+            refused = str(exc)
+    refused = _from_root(refused)  # every rank stops alike (the others would wait in the build)
+    if refused is not None:
+        raise ConfigError(refused)
     t_wall0 = time.perf_counter()
     code = code_digest()  # the sources as the run starts (an edit during a long run is not its code)
     progress = Progress(cfg["t_end"], 0.0 if quiet or not root else cfg["progress_s"])
@@ -175,7 +181,11 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     config = {"scene": scene.name, "parameters": cfg, "run_id": run_id}
     files = set(earlier or ()) if same_run else set()  # this run's files, relative to ``out``
     files |= {"config.json", "summary.json"}
-    if root:  # the model exists: the folder is this run's (a refused build kept the earlier files)
+    if state is not None and root:  # the series a continuation carries on (they are rewritten)
+        files |= set(json.loads(str(state["r_series"])))
+        files |= {f"{n}.pvd" for n in json.loads(str(state["r_pvd"]))}
+    if root:  # the model exists: the folder is this run's (a refused build left it as it was)
+        (out / "summary.json").unlink(missing_ok=True)  # an earlier run's record is not this run's
         if not same_run:
             _remove_earlier_run(out, earlier, keep=Path(restart) if restart is not None else None)
         output.write_json(out / "config.json", config)
@@ -390,7 +400,7 @@ def _restart_values(scene: Scene, saved: dict, values: dict, restart) -> dict:
     (RUN_CONTROL: end time, intervals, step limit) may differ from the saved ones, the others
     define the saved state."""
     allp = scene.all_params()
-    merged = dict(saved)
+    merged = {k: v for k, v in saved.items() if k not in scene.retired_params}
     for key, val in values.items():
         if key in RUN_CONTROL or key not in allp:  # an unknown key: scene.resolve names it
             merged[key] = val
@@ -434,9 +444,11 @@ def _earlier_files(out: Path):
         listed = summary.get("files")
     except (OSError, ValueError, AttributeError):
         listed = None
+    if not _ours(out):  # another program's summary.json names nothing of ours
+        return ()
     if isinstance(listed, list) and all(isinstance(f, str) for f in listed):
         return tuple(listed)
-    return None if _ours(out) else ()
+    return None
 
 
 def _remove_earlier_run(out: Path, files, keep: Path | None = None) -> None:

@@ -99,7 +99,7 @@ def check_whole_cells(dx: float, lengths: dict[str, float], min_cells: int = 1) 
         if n < min_cells * (1.0 - 1e-9):
             raise ConfigError(f"parameter 'dx': value {dx!r} is too coarse for {name} = {length!r} m "
                               f"({n:.6g} cells); allowed: dx <= {name}/{min_cells} = {length / min_cells!r}")
-        if abs(n - round(n)) > 1e-6 * max(1.0, n):
+        if abs(n - round(n)) > 1e-3:  # a thousandth of a cell: dx typed to 5 digits, not a wrong tank
             raise ConfigError(f"parameter 'dx': value {dx!r} does not divide {name} = {length!r} m into "
                               f"whole cells ({n:.6g}); allowed: {name}/dx a whole number")
 
@@ -176,6 +176,9 @@ class Scene:
     report_values: tuple = ()
     #: parameters `cases report` sets for every run (e.g. a shorter t_end)
     report_overrides: dict = {}
+    #: parameters the scene once had and no longer has (they changed nothing it computes): a
+    #: restart file of an earlier version that records them continues without them
+    retired_params: tuple = ()
 
     def all_params(self) -> dict[str, Param]:
         out = {p.name: p for p in RUN_PARAMS}

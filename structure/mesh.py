@@ -17,8 +17,9 @@ def _indices(what: str, a) -> np.ndarray:
     cut to an integer without a word)."""
     arr = np.asarray(a)
     if arr.size and arr.dtype.kind == "f":
-        if not (np.isfinite(arr).all() and (arr == np.round(arr)).all()):
-            raise StructureInputError(f"StructureMesh: {what} has the index {float(arr[arr != np.round(arr)].ravel()[0])!r}; "
+        bad = ~np.isfinite(arr) | (arr != np.round(arr))
+        if bad.any():
+            raise StructureInputError(f"StructureMesh: {what} has the index {float(arr[bad].ravel()[0])!r}; "
                                       f"allowed: whole node numbers")
     elif arr.size and arr.dtype.kind not in "iub":
         raise StructureInputError(f"StructureMesh: {what} is of type {arr.dtype}; allowed: whole node numbers")

@@ -212,6 +212,7 @@ class CylinderDropRigid(CylinderDrop):
     name = "cylinder-drop-rigid"
     summary = "rigid cylinder at constant speed into water: slamming coefficient vs von Karman, Wagner, Campbell-Weynberg"
     rigid = True
+    retired_params = ("E", "nu", "rotary_scale")  # the elastic ring's, ignored here until 2026-12-22
     #: the elastic ring's parameters are not this scene's (a rigid hull at a prescribed speed):
     #: a --set of one is refused by name instead of being recorded and ignored
     params = tuple(p for p in CylinderDrop.params

@@ -109,10 +109,13 @@ def test_failed_run_writes_summary_and_removes_a_stale_one(tmp_path):
     class NoBuild(Hydrostatic):
         def build(self, cfg):
             raise RuntimeError("no model")
-    (out / "summary.json").write_text(json.dumps({"scene": "hydrostatic", "status": "completed"}))
+    earlier = json.dumps({"scene": "hydrostatic", "status": "completed"})
+    (out / "summary.json").write_text(earlier)
     with pytest.raises(RuntimeError):
         run(NoBuild(), BASE, out, quiet=True)
-    assert not (out / "summary.json").exists()
+    # no model, nothing run: the folder stays as it was, the earlier record and its file list
+    # with it (the next run there removes what that list names)
+    assert (out / "summary.json").read_text() == earlier
 
 
 # 3 report lists only the files it wrote

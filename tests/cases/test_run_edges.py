@@ -245,12 +245,12 @@ class TooBig(Hydrostatic):
 
 
 def test_a_scene_too_big_for_the_memory_is_a_parameter_error(saved, tmp_path):
-    """Refused as a parameter error; the folder's earlier run keeps its files but its summary
-    (which would pass for this command's: test_cli_robustness)."""
+    """Refused as a parameter error; the folder's earlier run keeps its files, its summary too
+    (the record of what it wrote, for the next run there)."""
     import shutil
     out = tmp_path / "o"
     shutil.copytree(saved[0], out)
-    before = sorted(p.relative_to(out) for p in out.rglob("*") if p.name != "summary.json")
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
     with pytest.raises(ConfigError, match=r"scene 'hydrostatic' with these parameters does not fit in "
                                           r"memory: fluid: 100000000000 particles"):
         run(TooBig(), {"t_end": "0.01"}, out, quiet=True)

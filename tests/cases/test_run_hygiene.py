@@ -87,6 +87,28 @@ def test_the_next_run_removes_every_file_the_earlier_one_listed(tmp_path):
     assert len(frames) == 2  # the dam break's first and last frame, none of the tank's
 
 
+def test_a_continuation_elsewhere_lists_the_series_it_carries(tmp_path):
+    """Continued into another folder, a run rewrites the CSV series it carries and starts its
+    ParaView series there: its summary lists them, so that the next run there removes them
+    (they were left out, and a cantilever run kept the tank's speed.csv and frames)."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    run(get("hydrostatic"), BASE, a, quiet=True)
+    s = run(get("hydrostatic"), {"t_end": 0.06}, b, restart=a / "restart.npz", quiet=True)
+    assert {"gauges.csv", "speed.csv", "particles.pvd"} <= set(s["files"])
+    run(get("cantilever"), {"t_end": 0.001, "output_dt": 0.0, "progress_s": 0.0}, b, quiet=True)
+    assert not (b / "speed.csv").exists() and not (b / "particles.pvd").exists()
+    assert not (b / "particles").exists()
+
+
+def test_a_summary_json_of_another_program_names_nothing_to_remove(tmp_path):
+    out = tmp_path / "x"
+    out.mkdir()
+    (out / "data.csv").write_text("1,2\n")
+    (out / "summary.json").write_text(json.dumps({"files": ["data.csv"]}))  # no config.json of ours
+    run(get("hydrostatic"), {**BASE, "restart_dt": 0.0}, out, quiet=True)
+    assert (out / "data.csv").read_text() == "1,2\n"
+
+
 def test_the_summary_lists_the_files_while_the_run_goes_on(tmp_path):
     """Written as status 'running' before the first step and again as each series starts, so
     that a run killed without a chance to write its record still tells the next run what to
@@ -135,9 +157,7 @@ def test_a_damaged_restart_file_is_refused_before_the_folder_is_touched(tmp_path
              "no_state": "does not hold a whole state"}[damage]
     with pytest.raises(ConfigError, match=words):
         run(get("hydrostatic"), {}, out, restart=bad, quiet=True)
-    # the earlier run's files stay (its summary goes once the refusal comes after the build:
-    # test_run_edges)
-    assert set(listing(out)) - {"summary.json"} == set(before) - {"summary.json"}
+    assert listing(out) == before  # the earlier run's record too
 
 
 def test_an_unwritable_or_empty_output_folder_is_refused_before_the_build(tmp_path):
@@ -272,3 +292,20 @@ def test_stiffness_damping_keeps_a_positive_stable_step():
     assert dts[1] == pytest.approx(safety * 2.0 / w * (np.sqrt(1.0 + xi * xi) - xi), rel=1e-9)
     xi = 0.5 * 1e4 * w   # ~1e9: sqrt(1 + xi^2) - xi = 1/(2 xi) to 1e-18
     assert dts[2] > 0 and dts[2] == pytest.approx(safety * 2.0 / w / (2.0 * xi), rel=1e-9)
+
+
+def test_a_rigid_drop_saved_with_the_elastic_parameters_continues(tmp_path):
+    """cylinder-drop-rigid recorded E, nu and rotary_scale (ignored) until they were taken out
+    of its parameters; a restart file of such a run continues (retired_params)."""
+    sc = get("cylinder-drop-rigid")
+    a = tmp_path / "a"
+    run(sc, {"dx": 0.0375, "t_end": 2e-4, "restart_dt": 1e-4, "output_dt": 0.0, "progress_s": 0.0},
+        a, quiet=True)
+    with np.load(a / "restart.npz") as f:
+        arrays = {k: f[k] for k in f.files}
+    cfg = json.loads(str(arrays["r_config"]))
+    cfg["parameters"].update({"E": 75e9, "nu": 0.33, "rotary_scale": 16.0})
+    arrays["r_config"] = np.array(json.dumps(cfg))
+    np.savez(tmp_path / "old.npz", **arrays)
+    s = run(sc, {"t_end": 3e-4}, tmp_path / "b", restart=tmp_path / "old.npz", quiet=True)
+    assert s["status"] == "completed" and "E" not in s["parameters"]

@@ -257,3 +257,8 @@ def test_an_open_airbag_surface_and_a_singular_static_solve_are_refused():
     with pytest.raises(StructureInputError, match="'f' has 3 entries"):
         s.static_solve(np.ones(3))
     assert np.isfinite(s.static_solve(np.ones(s.n_nodes * s.ndn))).all()
+
+
+def test_an_infinite_index_is_refused_by_name():
+    with pytest.raises(StructureInputError, match="the index inf"):
+        StructureMesh(np.array([[0, 0], [1, 0], [2, 0.0]]), {"line": np.array([[0, 1], [1, np.inf]])})
