@@ -114,3 +114,16 @@ def test_mpi_structure_alone_gives_the_one_process_summary(tmp_path, name, args)
     for k, v in s1["metrics"].items():  # the eigen-solves (ARPACK) agree to their tolerance
         w = s2["metrics"][k]
         assert (v is None and w is None) or w == pytest.approx(v, rel=1e-6, abs=1e-12), k
+
+
+@pytest.mark.mpi
+def test_mpi_an_unwritable_output_folder_stops_every_rank(tmp_path):
+    """The folder checks run on rank 0 and their verdict is broadcast: every rank stops with
+    the message (a refusal on rank 0 alone would leave the others in the build)."""
+    if not os.path.exists(MPIEXEC) or not os.path.isdir("/proc/self"):
+        pytest.skip("no mpiexec or no /proc")
+    env = dict(os.environ, PYTHONPATH=ROOT, NUMBA_NUM_THREADS="1", OMP_WAIT_POLICY="PASSIVE")
+    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, "-m", "cases", "run", "hydrostatic", "--out",
+                        "/proc", "--t-end", "0"], env=env, cwd=ROOT, timeout=60, capture_output=True, text=True)
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "cannot write into the output folder /proc" in r.stderr
