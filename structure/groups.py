@@ -124,6 +124,12 @@ class Beam3DGroup:
         section.check_3d()
         self.name = name
         self.section = section
+        if orientation is not None:
+            o = np.asarray(orientation, dtype=float)
+            if o.shape != (3,) or not np.isfinite(o).all() or not np.linalg.norm(o) > 0:
+                raise StructureInputError(f"beam group '{name}': field 'orientation' = {np.asarray(orientation).tolist()}; "
+                                          f"allowed: 3 finite components, not all zero (a vector in the "
+                                          f"local x-y plane)")
         self.orientation = orientation
         self.conn = _check_conn(f"beam group '{name}'", conn, X.shape[0], 2)
         self.set_geometry(X)

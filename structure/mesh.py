@@ -206,6 +206,9 @@ class StructureMesh:
     def sphere(R: float, refine: int = 2, center=(0.0, 0.0, 0.0)) -> "StructureMesh":
         """Icosphere of radius R (20 * 4^refine triangles, outward orientation). Face set
         'surface', node set 'all'."""
+        if not isinstance(refine, (int, np.integer)) or isinstance(refine, bool) or not 0 <= refine <= 7:
+            raise StructureInputError(f"StructureMesh.sphere: field 'refine' = {refine!r}; allowed: a whole "
+                                      f"number in 0..7 (20 x 4^refine triangles)")
         t = (1.0 + 5 ** 0.5) / 2.0
         v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
                       [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], float)

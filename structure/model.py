@@ -622,6 +622,8 @@ class Structure:
         sdt = self.stable_dt()
         if dt is None:
             dt = sdt
+        if isinstance(dt, (str, bytes, bool)) or not isinstance(dt, (int, float, np.floating, np.integer)):
+            raise StructureInputError(f"Structure.advance: field 'dt' = {dt!r}; allowed: a number of seconds")
         if not math.isfinite(dt):
             rng = f"(0, {sdt / self.safety:g}]" if math.isfinite(sdt) else \
                 "finite and > 0 (no elements limit the step: give dt explicitly)"

@@ -200,6 +200,9 @@ class RigidBody:
             self.L = P @ (Ib * (P.T @ w))  # omega given in space axes at t = 0
             self.torque = np.zeros(3)
         else:
+            if np.size(inertia) != 1:  # the first of several values was taken without a word
+                raise StructureInputError(f"RigidBody '{name}': field 'inertia' = {np.asarray(inertia).tolist()}; "
+                                          f"allowed in 2D: one moment about the out-of-plane axis [kg m^2]")
             self.Ib = check_range(f"RigidBody '{name}'", "inertia", float(np.ravel(inertia)[0]), 0.0, None,
                                   lo_open=True)
             self.angle = 0.0

@@ -85,6 +85,9 @@ class BeamSection:
     c_y: float = 0.0
 
     def __post_init__(self):
+        if not isinstance(self.material, Material):
+            raise StructureInputError(f"BeamSection: field 'material' = {self.material!r}; allowed: a "
+                                      f"Material(E, nu, rho)")
         check_range("BeamSection", "A", self.A, 0.0, None, lo_open=True)
         check_range("BeamSection", "rotary_scale", self.rotary_scale, 1.0, 1e6)
         for name in ("I", "Iy", "Iz", "J", "c", "c_y"):

@@ -262,3 +262,28 @@ def test_an_open_airbag_surface_and_a_singular_static_solve_are_refused():
 def test_an_infinite_index_is_refused_by_name():
     with pytest.raises(StructureInputError, match="the index inf"):
         StructureMesh(np.array([[0, 0], [1, 0], [2, 0.0]]), {"line": np.array([[0, 1], [1, np.inf]])})
+
+
+def test_sections_spheres_orientations_steps_and_planar_inertia_are_checked():
+    """BeamSection(None, ...) raised AttributeError, sphere(refine=-1) was accepted, a 2-vector
+    orientation failed in a matmul, advance('1e-6') raised TypeError, and a 2D body given two
+    inertias took the first."""
+    from structure.groups import Beam3DGroup
+    from structure.rigid import RigidBody
+    with pytest.raises(StructureInputError, match="'material' = None"):
+        BeamSection(None, A=1.0, I=1.0)
+    for r in (-1, 2.5, 9):
+        with pytest.raises(StructureInputError, match="'refine'"):
+            StructureMesh.sphere(1.0, refine=r)
+    m = StructureMesh.line(2, 1.0, dim=3)
+    sec = BeamSection.rectangle(Material(210e9, 0.3, 7850.0), 0.02, 0.02)
+    for o in ([0, 1], [np.nan, 0, 1], [0, 0, 0]):
+        with pytest.raises(StructureInputError, match="'orientation'"):
+            Beam3DGroup(m.cells["line"], m.points, sec, orientation=o)
+    s = _beam()
+    s.fix("start")
+    s.finalize()
+    with pytest.raises(StructureInputError, match="'dt' = '1e-6'"):
+        s.advance("1e-6")
+    with pytest.raises(StructureInputError, match="allowed in 2D: one moment"):
+        RigidBody(2, 1.0, [1.0, 2.0], [0.0, 0.0])
