@@ -836,7 +836,10 @@ class Structure:
         k = int(min(k, fr.size - 1))
         d = A.diagonal()
         sigma = -1e-9 * float(np.abs(d).mean())
-        lam, Y = spla.eigsh(A, k=k, sigma=sigma, which="LM", tol=1e-12)
+        # a start vector of a fixed seed: ARPACK's own random one made the frequencies differ
+        # from run to run by ~1e-8 (ring n = 3 pair), and so the metrics of two identical runs
+        v0 = np.random.default_rng(12345).standard_normal(A.shape[0])
+        lam, Y = spla.eigsh(A, k=k, sigma=sigma, which="LM", tol=1e-12, v0=v0)
         o = np.argsort(lam)
         lam, Y = lam[o], Y[:, o]
         phi = np.zeros((K.shape[0], lam.size))

@@ -110,10 +110,9 @@ def test_mpi_structure_alone_gives_the_one_process_summary(tmp_path, name, args)
         assert not list(out.glob("*.tmp"))
     s1, s2 = summaries
     assert s1["status"] == s2["status"] == "completed" and s1["steps"] == s2["steps"] > 0
-    assert sorted(s1["metrics"]) == sorted(s2["metrics"]) and len(s1["metrics"]) >= 3
-    for k, v in s1["metrics"].items():  # the eigen-solves (ARPACK) agree to their tolerance
-        w = s2["metrics"][k]
-        assert (v is None and w is None) or w == pytest.approx(v, rel=1e-6, abs=1e-12), k
+    # the same numbers (the eigen-solve starts from a vector of a fixed seed: ARPACK's own
+    # random start moved the ring's n = 3 frequency by 1e-8 from run to run)
+    assert s1["metrics"] == s2["metrics"] and len(s1["metrics"]) >= 3
 
 
 @pytest.mark.mpi

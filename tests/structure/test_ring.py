@@ -73,3 +73,16 @@ def test_modes_of_a_fine_ring_are_found_fast_and_right():
     assert abs(w[4] / w[3] - 1) < 1e-5
     assert abs(w[3] / w2 - 1) < 1e-4 and abs(w[4] / w2 - 1) < 1e-4
     assert took < 10.0
+
+
+def test_modes_are_the_same_numbers_every_call():
+    """ARPACK's own random start vector made the ring's degenerate n = 3 pair differ by ~1e-8
+    from run to run (and between the ranks of an mpiexec run); the start vector has a fixed
+    seed now."""
+    from structure import BeamSection, Material, Structure, StructureMesh
+    s = Structure(StructureMesh.ring(58, 0.15))
+    s.add_beams(BeamSection.rectangle(Material(75e9, 0.33, 2700.0), 1.0, 0.01, plane_strain=True))
+    s.finalize()
+    w1, phi1 = s.modes(8)
+    w2, phi2 = s.modes(8)
+    assert np.array_equal(w1, w2) and np.array_equal(phi1, phi2)
