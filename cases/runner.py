@@ -351,6 +351,9 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             files.add("last_good.npz")
         record(failed, text, {})
         raise
+    if sigint.hit is not None:  # after the last check: the run had ended, nothing was cut short
+        late = f"{_DeferredInterrupt.SIGNALS[sigint.hit][2]} arrived after the last step, not acted on"
+        message = f"{message}; {late}" if message else late
     summary = record(status, message, metrics)
     if status != "completed":
         raise RunFailed(message)

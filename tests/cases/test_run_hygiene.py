@@ -309,3 +309,17 @@ def test_a_rigid_drop_saved_with_the_elastic_parameters_continues(tmp_path):
     np.savez(tmp_path / "old.npz", **arrays)
     s = run(sc, {"t_end": 3e-4}, tmp_path / "b", restart=tmp_path / "old.npz", quiet=True)
     assert s["status"] == "completed" and "E" not in s["parameters"]
+
+
+def test_a_signal_after_the_last_step_is_named_in_the_summary(tmp_path, monkeypatch):
+    """A Ctrl-C while the metrics are computed is not acted on (the run has ended); the summary
+    says it came, so that a 'completed' after a Ctrl-C is not a puzzle."""
+    sc = get("hydrostatic")
+    metrics = sc.metrics
+
+    def late(model, series, cfg):
+        os.kill(os.getpid(), signal.SIGINT)
+        return metrics(model, series, cfg)
+    monkeypatch.setattr(sc, "metrics", late)
+    s = run(sc, BASE, tmp_path / "l", quiet=True)
+    assert s["status"] == "completed" and "Ctrl-C arrived after the last step" in s["message"]
