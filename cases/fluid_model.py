@@ -142,8 +142,13 @@ def _distribute(solver, comm):
     if comm is False or getattr(solver, "distributed", False):
         return solver
     if comm is None:
-        from fluid.parallel import default_comm
+        from fluid.parallel import canonical_default, default_comm
         comm = default_comm()
+        if comm is None and canonical_default():
+            # --canonical in one process: the distributed solver on one rank, whose sums are
+            # the same bits as on any other rank count (the serial one's agree to round-off)
+            from mpi4py import MPI
+            comm = MPI.COMM_WORLD
         if comm is None:
             return solver
     from fluid.parallel import ParallelSolver

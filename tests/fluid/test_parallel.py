@@ -214,6 +214,15 @@ def test_cli_run_on_two_ranks_matches_serial(tmp_path):
     assert fp.shape == fs.shape and np.allclose(fp, fs, rtol=1e-10, atol=1e-12)
     assert (tmp_path / "par" / "particles.pvd").exists()
     assert (tmp_path / "par" / "restart.npz").exists()
+    # --canonical in one process: the distributed solver on one rank, the same bits as on two
+    # (it was ignored: the serial solver's round-off, "canonical": false)
+    c = subprocess.run([sys.executable, "-m", "cases", "run", "dam-break", "--out", tmp_path / "one",
+                        "--canonical", *sets], cwd=ROOT, env=env(), capture_output=True, text=True,
+                       timeout=120)
+    assert c.returncode == 0, c.stderr
+    sc = json.loads((tmp_path / "one" / "summary.json").read_text())
+    assert sc["canonical"] is True and sc["ranks"] == 1 and sc["metrics"] == sp["metrics"]
+    assert (tmp_path / "one" / "front.csv").read_bytes() == (tmp_path / "par" / "front.csv").read_bytes()
 
 
 def test_gauges_across_ranks_match_serial(tmp_path):
