@@ -101,7 +101,11 @@ class LevelGauge:
 class Gauges:
     """Evaluates a set of gauges on the current particle state."""
 
-    def __init__(self, pressure=(), level=(), kernel_id=0, h=1.0, dim=2):
+    def __init__(self, pressure=(), level=(), kernel_id=None, h=None, dim=None):
+        """``kernel_id``, ``h``, ``dim``: the kernel the gauges average with; left None, the
+        solver they are given to sets its own (:meth:`attach`). Given, they must be the
+        solver's: a gauge with another h or dimension reads wrong values without a word (the
+        old defaults, the cubic spline at h = 1 m in 2D, gave NaN levels in a 5 cm tank)."""
         self.pressure = list(pressure)
         self.level = list(level)
         self.kernel_id, self.h, self.dim = kernel_id, h, dim
@@ -120,6 +124,17 @@ class Gauges:
                 raise ValueError(f"level gauge '{g.name}': needs a finite length > 0 and a non-zero "
                                  f"finite direction (x, y, z), got {g.length!r} and {g.direction!r}")
             _point(g.name, g.base)
+
+    def attach(self, kernel_id: int, h: float, dim: int) -> None:
+        """Take the solver's kernel, h and dimension where none was given; ValueError where one
+        given differs (the solver calls this)."""
+        for name, mine in (("kernel_id", kernel_id), ("h", h), ("dim", dim)):
+            given = getattr(self, name)
+            if given is None:
+                setattr(self, name, mine)
+            elif not given == mine:
+                raise ValueError(f"gauges: field '{name}' = {given!r} differs from the solver's {mine!r}; "
+                                 f"allowed: the solver's value, or None (the solver sets it)")
 
     def points(self, t: float) -> np.ndarray:
         return np.array([_point(g.name, g.position(t)) for g in self.pressure]).reshape(-1, 3)

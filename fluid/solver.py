@@ -122,6 +122,10 @@ class FluidConfig:
         if not (isinstance(self.shepard_every, numbers.Integral) and not isinstance(self.shepard_every, bool)
                 and self.shepard_every >= 0):
             bad("shepard_every", "an integer >= 0 (0: off)")
+        axes = [entry[0] for entry in self.periodic if len(entry) == 3]
+        if len(set(axes)) != len(axes):  # the images were made twice: forces tripled
+            raise ValueError(f"fluid option 'periodic' = {list(self.periodic)!r}: an axis listed twice; "
+                             f"allowed: one (axis, lo, hi) entry per axis")
         for entry in self.periodic:
             ok = len(entry) == 3 and isinstance(entry[0], numbers.Integral) and entry[0] in range(self.dim)
             if not (ok and all(isinstance(v, numbers.Real) and math.isfinite(v) for v in entry[1:])
@@ -166,6 +170,7 @@ class FluidSolver:
                  gauges=None, allreduce_min=None):
         cfg.check()
         check_memory(cfg, P.n_local)
+        self._check_state(cfg, P)
         if cfg.dim == 2:  # the 2D pair loops leave the third component out (symmetric.py)
             for name in ("x", "v"):
                 z = getattr(P, name)[: P.n_local, 2]
@@ -179,6 +184,8 @@ class FluidSolver:
         self.walls.periodic = tuple(cfg.periodic)
         self.gauges = gauges
         self.kernel_id = KERNELS[cfg.kernel]
+        if gauges is not None:
+            gauges.attach(self.kernel_id, cfg.h, cfg.dim)
         self.eos_id = eos.EOS[cfg.eos]
         self.h = cfg.h
         self.s = sigma(self.kernel_id, cfg.dim, self.h)
@@ -210,6 +217,43 @@ class FluidSolver:
         self._momentum()
         self.dt = self._next_dt()
         self.dt_first = self.dt
+
+    def _check_state(self, cfg: FluidConfig, P: Particles) -> None:
+        """ValueError naming the particle, the field and its value for a start the solver cannot
+        take: no rows (one process), a non-finite position, velocity, density or mass, a density
+        or mass <= 0, an unknown kind, a row outside ``domain``. (Each used to pass the
+        constructor: a NaN position then failed in the neighbour search with a request to report
+        a bug, a NaN mass at step 1 as an instability of another particle at t = nan; a negative
+        mass ran.)"""
+        n = P.n_local
+        if n == 0 and not getattr(self, "distributed", False):  # a rank's share may be empty
+            raise ValueError("fluid: no particles; allowed: at least one row (fluid.geometry.lattice)")
+
+        def refuse(i, what, value, allowed):
+            raise ValueError(f"fluid: particle gid {int(P.gid[i])} (row {int(i)}) has {what} = {value}; "
+                             f"allowed: {allowed}")
+        for name, allowed in (("x", "finite coordinates [m]"), ("v", "finite components [m/s]")):
+            a = getattr(P, name)[:n]
+            bad = ~np.isfinite(a).all(axis=1)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                refuse(i, name, a[i].tolist(), allowed)
+        for name in ("rho", "m"):
+            a = getattr(P, name)[:n]
+            bad = ~(np.isfinite(a) & (a > 0))
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                refuse(i, name, float(a[i]), "a finite number > 0")
+        bad = ~np.isin(P.kind[:n], (0, 1, 2))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            refuse(i, "kind", int(P.kind[i]), "0 (fluid), 1 (boundary) or 2 (gauge)")
+        if cfg.domain is not None:
+            lo, hi = (np.asarray(b, dtype=float) for b in cfg.domain)
+            bad = ~((P.x[:n] > lo) & (P.x[:n] < hi)).all(axis=1)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                refuse(i, "x", P.x[i].tolist(), f"inside the domain {lo.tolist()} .. {hi.tolist()} at the start")
 
     def _make_search(self) -> NeighbourSearch:
         """The neighbour search (a distributed solver returns one that also exchanges halos)."""

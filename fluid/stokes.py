@@ -102,7 +102,9 @@ def solve_dispersion(sigma: float, depth: float, g: float = 9.81) -> float:
         return k_deep
     # start: Fenton & McKee (1990) explicit approximation
     x0 = k_deep * depth
-    kh = x0 / math.tanh(x0 ** 0.75) ** (2.0 / 3.0)
+    # (the shallow-water limit kh = sqrt(x0) where the formula's tanh would underflow: a period
+    # of 1e300 s divided by zero)
+    kh = x0 / math.tanh(x0 ** 0.75) ** (2.0 / 3.0) if x0 > 1e-12 else math.sqrt(x0)
     for _ in range(60):
         t = math.tanh(kh)
         f = kh * t - x0
@@ -147,6 +149,9 @@ class StokesWave:
         self.rho = _positive("rho [kg/m^3]", rho)
         self.p_atm = float(p_atm)
         self.phase = float(phase)
+        for name, v in (("p_atm", self.p_atm), ("phase", self.phase)):
+            if not math.isfinite(v):
+                raise StokesError(f"StokesWave: {name} = {v!r}; allowed: a finite number")
         self.deep = bool(deep)
         if (L is None) == (T is None):
             raise StokesError("StokesWave: give exactly one of L (wave length) and T (period); "
@@ -175,6 +180,8 @@ class StokesWave:
             self.T = 2.0 * math.pi / self.sigma
         else:
             self.T = _positive("T (period) [s]", T)
+            if not self.T < 1e6:  # sigma^2 / g underflows on the way (T = 1e300: a division by 0)
+                raise StokesError(f"StokesWave: T (period) = {self.T!r} s; allowed: 0 < T < 1e6 s")
             self.sigma = 2.0 * math.pi / self.T
             self.k = solve_dispersion(self.sigma, h_theory, self.g)
             if self.amplitude_dispersion:  # sigma = sqrt(g k)(1 + (ka)^2/2): fixed point in k

@@ -192,8 +192,9 @@ class WaveMaker:
         for axis, lo, hi in periodic:
             axis = int(axis)
             length = float(hi) - float(lo)
-            if axis == dim - 1:
-                raise StokesError(f"WaveMaker: periodic axis {axis} is the vertical; allowed: "
+            if axis == dim - 1 or not 0 <= axis < dim:
+                what = "the vertical" if axis == dim - 1 else f"not an axis of a {dim}D scene"
+                raise StokesError(f"WaveMaker: periodic axis {axis} is {what}; allowed: "
                                   f"horizontal axes {list(range(dim - 1))}")
             lam = wave.periodic_length(axis)
             if math.isfinite(lam):

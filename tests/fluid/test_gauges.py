@@ -150,6 +150,8 @@ def test_non_finite_gauges_refused_with_their_name(gauge):
 def test_a_path_leaving_the_reals_is_refused_when_sampled():
     dx = 0.05
     P = new_particles(lattice((0, 0), (0.5, 0.3), dx, 2), box_walls((0, 0), (0.5, 0.5), dx, 2, 3))
+    P.rho[:P.n_local] = 1000.0  # a state the solver takes (density and mass > 0)
+    P.m[:P.n_local] = 1000.0 * dx * dx
     cfg = FluidConfig(dim=2, dx=dx, c0=20.0)
     g = Gauges(pressure=[PressureGauge("p", (0, 0, 0), 0.1, path=lambda t: (0.25, np.nan, 0.0))], h=cfg.h)
     S = FluidSolver(cfg, P, gauges=g)

@@ -437,3 +437,50 @@ def test_a_spacing_too_fine_for_the_memory_stops_before_allocating():
                                           r"more than this machine's .* GiB; allowed: about \d+ particles"):
         check_memory(cfg, 10 ** 11)
     check_memory(cfg, 10 ** 5)  # the bench's size passes
+
+
+@pytest.mark.parametrize("field, row, value, words", [
+    ("x", 3, (np.nan, 0.1, 0.0), r"gid 3 .* has x = \[nan, 0.1, 0.0\]; allowed: finite"),
+    ("v", 3, (np.inf, 0.0, 0.0), r"gid 3 .* has v = \[inf"),
+    ("m", 3, np.nan, r"gid 3 .* has m = nan; allowed: a finite number > 0"),
+    ("m", 3, -1.0, r"has m = -1.0"),
+    ("rho", 3, 0.0, r"has rho = 0.0"),
+    ("kind", 3, 7, r"has kind = 7; allowed: 0 \(fluid\), 1 \(boundary\) or 2 \(gauge\)"),
+])
+def test_a_start_the_solver_cannot_take_is_refused_by_particle(field, row, value, words):
+    """A NaN position failed in the neighbour search asking for a bug report; a NaN mass or a
+    zero density at step 1 as an instability of another particle at t = nan; a negative mass
+    or an unknown kind ran."""
+    cfg, P = tank()
+    getattr(P, field)[row] = value
+    with pytest.raises(ValueError, match=words):
+        FluidSolver(cfg, P)
+
+
+def test_no_rows_a_start_outside_the_domain_and_a_doubled_periodic_axis_are_refused():
+    from fluid.particles import Particles
+    with pytest.raises(ValueError, match="no particles"):
+        FluidSolver(FluidConfig(dim=2, dx=0.05), Particles(0))
+    cfg, P = tank()
+    cfg.domain = ((0.0, 0.0, -1.0), (0.1, 0.1, 1.0))
+    with pytest.raises(ValueError, match="inside the domain .* at the start"):
+        FluidSolver(cfg, P)
+    cfg, P = tank()
+    cfg.periodic = [(0, 0.0, 1.0), (0, 0.0, 1.0)]
+    with pytest.raises(ValueError, match="an axis listed twice"):
+        FluidSolver(cfg, P)
+
+
+def test_gauges_take_the_solvers_kernel_or_refuse_another():
+    """Gauges(...) averaged with the cubic spline at h = 1 m in 2D unless told otherwise: NaN
+    levels in a 5 cm tank. Left None, the solver sets its own; given, they must match."""
+    from fluid.gauges import Gauges, LevelGauge
+    cfg, P = tank()
+    g = Gauges(level=[LevelGauge("lv", (0.5, 0.0, 0.0), (0, 1, 0), 1.0)])
+    S = FluidSolver(cfg, P, gauges=g)
+    assert (g.h, g.dim) == (cfg.h, 2)
+    level = S.sample_gauges()["lv"]
+    assert abs(level - 0.5) < 0.5 * cfg.dx
+    cfg, P = tank()
+    with pytest.raises(ValueError, match=r"gauges: field 'h' = 1.0 differs from the solver's"):
+        FluidSolver(cfg, P, gauges=Gauges(level=[LevelGauge("lv", (0.5, 0.0, 0.0), (0, 1, 0), 1.0)], h=1.0))

@@ -304,3 +304,18 @@ def test_amplitude_dispersion_third_order_frequency():
     assert w.describe()["amplitude_dispersion"] is True
     with pytest.raises(StokesError, match="deep = True only"):
         StokesWave(0.5, L=73.5, depth=30.0, amplitude_dispersion=True)
+
+
+def test_a_period_beyond_reach_nan_phase_and_a_foreign_periodic_axis_are_refused():
+    """T = 1e300 s divided by zero in the dispersion solve; phase and p_atm NaN gave NaN fields;
+    a periodic axis 5 raised IndexError."""
+    from fluid.stokes import StokesError, StokesWave
+    from fluid.wavemaker import WaveMaker
+    with pytest.raises(StokesError, match=r"T \(period\) = 1e\+300 s; allowed: 0 < T < 1e6 s"):
+        StokesWave(0.1, T=1e300, depth=1.0)
+    for name in ("phase", "p_atm"):
+        with pytest.raises(StokesError, match=f"{name} = nan"):
+            StokesWave(0.1, L=10.0, depth=1.0, **{name: float("nan")})
+    w = StokesWave(0.1, L=10.0, depth=1.0)
+    with pytest.raises(StokesError, match="periodic axis 5 is not an axis of a 2D scene"):
+        WaveMaker(w, periodic=[(5, 0.0, 10.0)])
