@@ -161,4 +161,9 @@ def main_mpi(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main_mpi())
+    try:
+        sys.exit(main_mpi())
+    except BrokenPipeError:  # `python -m cases show SCENE | head`: the reader left, not an error
+        import os
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        sys.exit(0)

@@ -99,7 +99,9 @@ def check_whole_cells(dx: float, lengths: dict[str, float], min_cells: int = 1) 
         if n < min_cells * (1.0 - 1e-9):
             raise ConfigError(f"parameter 'dx': value {dx!r} is too coarse for {name} = {length!r} m "
                               f"({n:.6g} cells); allowed: dx <= {name}/{min_cells} = {length / min_cells!r}")
-        if abs(n - round(n)) > 1e-3:  # a thousandth of a cell: dx typed to 5 digits, not a wrong tank
+        # a hundredth of a cell (the gap it leaves at a wall is within the lattice's own noise):
+        # dx typed to 5 digits, as a/14 = 0.0040821 over 8 a = 112.001 cells, is not a wrong tank
+        if abs(n - round(n)) > 1e-2:
             raise ConfigError(f"parameter 'dx': value {dx!r} does not divide {name} = {length!r} m into "
                               f"whole cells ({n:.6g}); allowed: {name}/dx a whole number")
 

@@ -96,8 +96,13 @@ Metrics (summary.json), over t in [T_ramp + T, t_end] (periods 3 to 10 by defaul
 * ``w_tracer_rms_rel``: max over tracers of RMS(w_SPH - w_L)/(a sigma), w_L the vertical
   Lagrangian velocity of the tracer's label under the same ramp (paper fig. 3; target < 5 %);
   ``w_tracer_rms_euler_rel``: the same against the Eulerian w at the tracer's actual position;
+* ``level_lost_fraction``: the share of the window's level samples (all gauges) where a gauge
+  found no surface (NaN: a trough below its start at -depth/2, from H = 7.2 m in stokes-73.5's
+  tank, or an overturning crest); a gauge that lost it gives no heights, periods, crests or
+  troughs (a 10.4 m wave's heights were 56 % off, from the waves the gauges still saw);
 * ``height_decay_rel``: -(slope of the linear fit of the wave heights against time) x 10 T / H
-  (decay over 10 periods; target < 3 %);
+  (decay over 10 periods; target < 3 %); NaN for a window shorter than 5 periods (the free
+  wave's beat, 3.1-3.6 T, would pass for a decay);
 * ``drift_error_rel``: max over tracers of |U - U_s(z0)|/U_s(z0), U the tracer's mean speed
   between its mean positions over the first and the last Lagrangian period of the window;
   per tracer ``drift_err_tr{i}``;
@@ -139,6 +144,7 @@ from .floating_box import CoupledModel
 G = 9.81
 N_GAUGES = 3
 GAUGE_BASE = -0.5  # level gauges start at y = GAUGE_BASE * depth and look up
+DECAY_MIN_PERIODS = 5.0  # height_decay_rel needs a window of at least this many periods
 TRACER_DEPTHS = (0.0, 0.25, 0.5)  # label depth below SWL as a fraction of d (0: the top row)
 #: relaxation time of ``hold_current`` [wave periods]: long beside a step, short beside the
 #: growth of the floor-fed current (periods)
@@ -221,7 +227,9 @@ class StokesScene(Scene):
                                direction=self.direction(cfg))
             w.check_tank(cfg["depth"])
         except StokesError as exc:
-            raise ConfigError(f"scene '{self.name}': {exc}") from None
+            # the theory's API switch check_crest is not a scene parameter: not offered here
+            text = str(exc).replace(", or check_crest = False", "")
+            raise ConfigError(f"scene '{self.name}': {text}") from None
         return w
 
     def check(self, cfg):
@@ -230,9 +238,18 @@ class StokesScene(Scene):
             raise ConfigError(f"parameter 'dx': value {dx!r} is too coarse for H = {cfg['H']!r} m; "
                               f"allowed: dx <= H/2 = {cfg['H'] / 2!r}")
         check_whole_cells(dx, {name: cfg[name] for name in self.whole_cells})
+        check_whole_cells(dx, {"depth": cfg["depth"]}, min_cells=3)  # tracers at d/4, d/2 on rows
         if cfg["L"] / dx < 16:
             raise ConfigError(f"parameter 'dx': value {dx!r}; allowed: dx <= L/16 = {cfg['L'] / 16!r}")
         wave = self.wave(cfg)
+        if not cfg["deep"] and (cfg["water_depth"] or cfg["depth"]) <= cfg["depth"] * (1.0 + 1e-9):
+            raise ConfigError(
+                f"parameter 'water_depth': value {cfg['water_depth']!r} puts the finite-depth theory's sea bed "
+                f"at the tank floor (depth = {cfg['depth']!r} m), where the theory moves the floor only "
+                f"along itself: a floor that slides makes almost no wave (height_error_rel 0.80 at H = 0.75, "
+                f"dx 0.375); allowed: water_depth > depth (the floor above the sea bed moves up and down), "
+                f"or deep = true")
+
         self._check_ramp(cfg, wave)
         A1s, _, B2s, _, _, Us = wave.orbit_coefficients(0.0)[:, 0]
         u = wave.sigma * (A1s + 2.0 * abs(B2s)) + Us  # the fastest particle of the theory's wave
@@ -364,10 +381,13 @@ class StokesScene(Scene):
         inw = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
         out: dict[str, float] = {}
         heights, crests, troughs, periods, h_times = [], [], [], [], []
+        lost = 0
         for i in range(N_GAUGES):
             eta = gauge_eta(gz, i, d)
-            waves = zero_upcrossing_waves(t[inw], eta[inw])
-            if len(waves["H"]) == 0:
+            gone = int(np.isnan(eta[inw]).sum())
+            lost += gone
+            waves = zero_upcrossing_waves(t[inw], eta[inw]) if not gone else {"H": []}
+            if len(waves["H"]) == 0:  # no whole wave, or the gauge lost the surface (NaN)
                 out[f"height_err_g{i}"] = out[f"period_err_g{i}"] = float("nan")
                 continue
             out[f"height_err_g{i}"] = abs(np.mean(waves["H"]) - H) / H
@@ -378,6 +398,7 @@ class StokesScene(Scene):
             troughs.append(waves["trough"])
             periods.append(waves["T"])
         nan = float("nan")
+        out["level_lost_fraction"] = lost / max(N_GAUGES * int(inw.sum()), 1)
         out["height_error_rel"] = max((out[f"height_err_g{i}"] for i in range(N_GAUGES)), default=nan)
         out["period_error_rel"] = max((out[f"period_err_g{i}"] for i in range(N_GAUGES)), default=nan)
         if heights:
@@ -385,7 +406,9 @@ class StokesScene(Scene):
             out["crest_error_rel"] = abs(np.mean(allc) - wave.crest) / abs(wave.crest)
             out["trough_error_rel"] = abs(np.mean(allt) - wave.trough) / abs(wave.trough)
             hh, tt = np.concatenate(heights), np.concatenate(h_times)
-            if len(hh) >= 3 and np.ptp(tt) > 0:
+            # a slope through the waves of a short window is the beat's phase, not a decay
+            # (a 2.2-period window gave 1.6-1.8 against 0.015 over the full run)
+            if len(hh) >= 3 and np.ptp(tt) > 0 and t1 - t0 >= DECAY_MIN_PERIODS * T:
                 slope = np.polyfit(tt, hh, 1)[0]
                 out["height_decay_rel"] = -slope * 10.0 * T / H
             else:
@@ -698,6 +721,7 @@ class Stokes735Developed(Stokes735):
     name = "stokes-73.5-developed"
     summary = "stokes-73.5 started on the developed wave field (no ramp), for the report"
     developed_default = True
+    report_variants = {"developed": {}}  # its own start only (it ran the ramped one too)
 
 
 SCENES = [Stokes294(), Stokes735(), Stokes735Developed()]

@@ -38,12 +38,24 @@ def test_scene_numbers_from_cases_md():
     ({"ramp_periods": 3.2}, ["'ramp_periods'", "1.799 <= ramp_periods <= 3.099"]),
     ({"depth": 24.0}, ["'ramp_periods'", "value 2.0", "k d = 2.05", "16.62 <= ramp_periods"]),
     ({"c0": 10.0}, ["'c0'", "value 10.0", "a sigma + U_s = 2.18 m/s", "c0 >= 10.9"]),
+    # one cell of water (the tracers at d/4 and d/2 fell on one row)
+    ({"dx": 0.75, "depth": 0.75, "twin_ramp": False}, ["too coarse for depth", "dx <= depth/3"]),
+    # a floor on the finite-depth theory's sea bed only slides (height error 0.80)
+    ({"deep": False, "H": 0.75, "dx": 0.375}, ["'water_depth'", "almost no wave", "water_depth > depth"]),
 ])
 def test_bad_parameters_refused(values, words):
     with pytest.raises(ConfigError) as e:
         get("stokes-73.5").resolve(values)
     for w in words:
         assert w in str(e.value)
+    assert "check_crest" not in str(e.value)  # the theory's API switch is not a scene parameter
+
+
+def test_the_developed_scenes_report_runs_the_developed_start_only():
+    from cases.report import _variants
+    sc = get("stokes-73.5-developed")
+    assert [name for name, _ in _variants(sc, {})] == ["developed"]
+    assert [name for name, _ in _variants(get("stokes-73.5"), {})] == ["ramp", "developed"]
 
 
 def test_the_ramp_asked_for_is_the_ramp_that_runs():
@@ -135,6 +147,8 @@ def test_short_coarse_wave_keeps_its_height(tmp_path):
         assert m[name] < bound, (name, m[name])
     for name in ("height_decay_rel", "drift_error_rel"):
         assert name in m
+    assert m["level_lost_fraction"] == 0.0  # every gauge saw the surface all the time
+    assert np.isnan(m["height_decay_rel"])  # two periods: a slope through the beat, not a decay
     assert (tmp_path / "tracers.csv").exists() and (tmp_path / "gauges.csv").exists()
 
 
@@ -333,3 +347,20 @@ def test_a_steep_breaking_wave_stays_bounded():
     assert worst_v < S.cfg.c0
     n = P.n_local
     assert P.m[:n][P.kind[:n] == Kind.FLUID].sum() == pytest.approx(m_f.sum(), rel=1e-12)
+
+
+def test_a_gauge_that_loses_the_surface_gives_no_heights(tmp_path):
+    """H = 10.4 m in the 6 m tank: the troughs pass the gauges' start at -d/2, where they read
+    NaN; the heights of the waves they still saw were 56 % off. Such a gauge now gives no
+    heights, and level_lost_fraction says how much was lost."""
+    import csv
+    T = math.sqrt(2 * math.pi * 73.5 / 9.81)
+    s = run(get("stokes-73.5-developed"), {"dx": 0.75, "H": 10.4, "t_end": 2.2 * T, "output_dt": 0.0,
+                                           "progress_s": 0.0}, tmp_path, quiet=True)
+    m = s["metrics"]
+    assert m["level_lost_fraction"] > 0.01
+    with open(tmp_path / "gauges.csv") as f:
+        rows = list(csv.DictReader(f))
+    for i in range(3):
+        if any(math.isnan(float(r[f"eta_g{i}"])) for r in rows):
+            assert m[f"height_err_g{i}"] is None or math.isnan(m[f"height_err_g{i}"])
