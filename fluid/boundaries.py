@@ -30,8 +30,12 @@ class Translation:
         self.d, self.d_dot = d, d_dot
 
     def evaluate(self, t, x0, x_out, v_out):
-        np.add(x0, np.asarray(self.d(t), dtype=float), out=x_out)
-        v_out[:] = np.asarray(self.d_dot(t), dtype=float)
+        d, u = np.asarray(self.d(t), dtype=float), np.asarray(self.d_dot(t), dtype=float)
+        if d.shape != (3,) or u.shape != (3,):
+            raise ValueError(f"Translation at t = {t!r}: d(t) has shape {d.shape} and d_dot(t) {u.shape}; "
+                             f"allowed: 3-vectors (x, y, z) [m] and [m/s]")
+        np.add(x0, d, out=x_out)
+        v_out[:] = u
 
 
 class Walls:
@@ -45,6 +49,8 @@ class Walls:
         #: (axis, lo, hi) of periodic axes (set by the solver): a moving row stays on the
         #: periodic branch of the last list build, so it never jumps by a period between builds
         self.periodic: tuple = ()
+        #: set by a 2D solver: a motion must keep z = 0 (a scalar d(t) moved the walls off the plane)
+        self.planar = False
 
     def add(self, group: int, motion: Motion) -> None:
         if group < 0:
@@ -67,6 +73,13 @@ class Walls:
             rows = self._rows[grp]
             xb, vb = self._buf[grp]
             motion.evaluate(t, self._x0[grp], xb, vb)
+            # a motion's bad output named by its group, not by a particle's instability later
+            if not (np.isfinite(xb).all() and np.isfinite(vb).all()):
+                raise ValueError(f"wall group {grp}: its motion gave a non-finite position or velocity "
+                                 f"at t = {t!r}; allowed: finite values")
+            if self.planar and (xb[:, 2].any() or vb[:, 2].any()):
+                raise ValueError(f"wall group {grp}: its motion moves rows off the plane of a 2D scene at "
+                                 f"t = {t!r} (z = {float(np.abs(xb[:, 2]).max()):.3g} m); allowed: z = 0")
             for a, lo, hi in self.periodic:
                 _same_branch(P.x, rows, xb, a, hi - lo)
             P.x[rows] = xb

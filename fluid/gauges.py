@@ -62,10 +62,22 @@ def _gauge_sums(q, start, rows, x, p, m, rho, kind, n_rows, kernel_id, h, s, fil
 def _point(name: str, p) -> np.ndarray:
     """A gauge point as a (3,) array; a NaN or infinite one is refused (it would find no row
     and read 0 Pa, or no level)."""
-    q = np.asarray(p, dtype=float)
+    try:
+        q = np.asarray(p, dtype=float)
+    except (TypeError, ValueError):
+        q = np.zeros(0)
     if q.shape != (3,) or not np.all(np.isfinite(q)):
         raise ValueError(f"gauge '{name}': point {p!r} must be 3 finite coordinates (x, y, z) [m]")
     return q
+
+
+def _number(v) -> float:
+    """v as a float, NaN for what is none (None, a string): the range checks then refuse it by
+    name (a None radius raised TypeError from a comparison)."""
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return math.nan
 
 
 def _wrap(pts: np.ndarray, periodic) -> np.ndarray:
@@ -87,7 +99,7 @@ class PressureGauge:
     path: Callable[[float], np.ndarray] | None = None
 
     def position(self, t: float) -> np.ndarray:
-        return np.asarray(self.path(t) if self.path else self.point, dtype=float).reshape(3)
+        return _point(self.name, self.path(t) if self.path else self.point)
 
 
 @dataclass
@@ -113,21 +125,29 @@ class Gauges:
         if len(set(names)) != len(names):
             raise ValueError(f"gauge names must be unique, got {names}")
         for g in self.pressure:
-            if not (g.radius > 0 and math.isfinite(g.radius)):
+            if not (_number(g.radius) > 0 and math.isfinite(_number(g.radius))):
                 raise ValueError(f"pressure gauge '{g.name}': radius {g.radius!r} must be a finite number > 0 m")
             if g.path is None:
                 _point(g.name, g.point)
         for g in self.level:
-            d = np.asarray(g.direction, dtype=float)
-            if not (g.length > 0 and math.isfinite(g.length) and np.linalg.norm(d) > 0
-                    and np.all(np.isfinite(d)) and d.shape == (3,)):
+            try:
+                d = np.asarray(g.direction, dtype=float)
+            except (TypeError, ValueError):
+                d = np.zeros(0)
+            length = _number(g.length)
+            if not (length > 0 and math.isfinite(length) and d.shape == (3,) and np.all(np.isfinite(d))
+                    and np.linalg.norm(d) > 0):
                 raise ValueError(f"level gauge '{g.name}': needs a finite length > 0 and a non-zero "
                                  f"finite direction (x, y, z), got {g.length!r} and {g.direction!r}")
             _point(g.name, g.base)
 
     def attach(self, kernel_id: int, h: float, dim: int) -> None:
         """Take the solver's kernel, h and dimension where none was given; ValueError where one
-        given differs (the solver calls this)."""
+        given differs (the solver calls this). Then the gauges against the dimension: in 2D no
+        point off the plane (a pressure gauge at z = 0.5 read 0 Pa) and no level direction
+        along z; a level direction must not point down (the gauge finds the last crossing from
+        water to air along it: one looking down from the air returned its whole length); a line
+        of more than 10^7 samples is refused (length 1e9 m asked for 458 GiB)."""
         for name, mine in (("kernel_id", kernel_id), ("h", h), ("dim", dim)):
             given = getattr(self, name)
             if given is None:
@@ -135,6 +155,23 @@ class Gauges:
             elif not given == mine:
                 raise ValueError(f"gauges: field '{name}' = {given!r} differs from the solver's {mine!r}; "
                                  f"allowed: the solver's value, or None (the solver sets it)")
+        up = dim - 1
+        for g in self.pressure:
+            if dim == 2 and g.path is None and _point(g.name, g.point)[2] != 0.0:
+                raise ValueError(f"pressure gauge '{g.name}': point {g.point!r} is off the plane of a 2D "
+                                 f"scene; allowed: z = 0")
+        for g in self.level:
+            d = np.asarray(g.direction, dtype=float)
+            b = _point(g.name, g.base)
+            if dim == 2 and (d[2] != 0.0 or b[2] != 0.0):
+                raise ValueError(f"level gauge '{g.name}': base {g.base!r} / direction {g.direction!r} leave "
+                                 f"the plane of a 2D scene; allowed: z = 0 and a direction in x-y")
+            if d[up] < 0.0:
+                raise ValueError(f"level gauge '{g.name}': direction {g.direction!r} points down; allowed: "
+                                 f"a direction from the water to the air (up, or along the surface)")
+            if float(g.length) / (0.25 * h) > 1e7:
+                raise ValueError(f"level gauge '{g.name}': length {g.length!r} m is {float(g.length) / (0.25 * h):.3g} "
+                                 f"samples of h/4; allowed: at most 1e7 (length <= {2.5e6 * h:.4g} m)")
 
     def points(self, t: float) -> np.ndarray:
         return np.array([_point(g.name, g.position(t)) for g in self.pressure]).reshape(-1, 3)

@@ -182,6 +182,7 @@ class FluidSolver:
         self.cfg, self.P = cfg, P
         self.walls = walls or Walls()
         self.walls.periodic = tuple(cfg.periodic)
+        self.walls.planar = cfg.dim == 2
         self.gauges = gauges
         self.kernel_id = KERNELS[cfg.kernel]
         if gauges is not None:

@@ -484,3 +484,39 @@ def test_gauges_take_the_solvers_kernel_or_refuse_another():
     cfg, P = tank()
     with pytest.raises(ValueError, match=r"gauges: field 'h' = 1.0 differs from the solver's"):
         FluidSolver(cfg, P, gauges=Gauges(level=[LevelGauge("lv", (0.5, 0.0, 0.0), (0, 1, 0), 1.0)], h=1.0))
+
+
+def test_gauge_and_wall_motion_inputs_are_refused_by_name():
+    """A None radius raised TypeError; a 2D gauge at z = 0.5 read 0 Pa; a level gauge looking
+    down from the air returned its whole length; a path of 2 values failed in a reshape with
+    no name; a wall motion returning NaN stopped as an instability of a particle at t = nan,
+    one returning a scalar moved a 2D scene's walls off the plane."""
+    from fluid.boundaries import Translation, Walls
+    from fluid.gauges import Gauges, LevelGauge, PressureGauge
+    with pytest.raises(ValueError, match="pressure gauge 'p': radius None"):
+        Gauges(pressure=[PressureGauge("p", (0.5, 0.1, 0.0), None)])
+    with pytest.raises(ValueError, match="level gauge 'l': needs a finite length"):
+        Gauges(level=[LevelGauge("l", (0.5, 0.0, 0.0), "up", 1.0)])
+    for gauges, words in [
+        (Gauges(pressure=[PressureGauge("p", (0.5, 0.1, 0.5), 0.1)]), "off the plane"),
+        (Gauges(level=[LevelGauge("l", (0.5, 0.6, 0.0), (0, -1, 0), 0.5)]), "points down"),
+        (Gauges(level=[LevelGauge("l", (0.5, 0.0, 0.0), (0, 1, 0), 1e9)]), "at most 1e7"),
+    ]:
+        cfg, P = tank()
+        with pytest.raises(ValueError, match=words):
+            FluidSolver(cfg, P, gauges=gauges)
+    cfg, P = tank()
+    S = FluidSolver(cfg, P, gauges=Gauges(pressure=[PressureGauge("p", (0, 0, 0), 0.1,
+                                                                  path=lambda t: (0.5, 0.1))]))
+    with pytest.raises(ValueError, match="gauge 'p': point"):
+        S.sample_gauges()
+    for d, words in [(lambda t: (np.nan, 0.0, 0.0), "non-finite"), (lambda t: (0.0, 0.0, 1e-3), "off the plane"),
+                     (lambda t: 0.01, "3-vectors")]:
+        cfg, P = tank()
+        n = P.n_local
+        walls = Walls()
+        P.group[:n][P.kind[:n] == Kind.BOUNDARY] = 1
+        walls.add(1, Translation(d, lambda t: np.zeros(3)))
+        with pytest.raises(ValueError, match=words):
+            S = FluidSolver(cfg, P, walls=walls)
+            S.step()
