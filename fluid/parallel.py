@@ -492,8 +492,13 @@ class ParallelSolver(FluidSolver):
         rows = np.arange(self.rank, n, self.ranks)
         sub = {k: (v[rows] if k.startswith("p_") else v) for k, v in st.items()}
         super().load_state(sub)
-        # new cuts from the loaded positions at the next build, unless the caller gave them
+        # new cuts from the loaded positions, unless the caller gave them, and the halo lists
+        # built now: a refresh before the first step (the sample or frame a continuation writes
+        # at once) used the lists of the old distribution and wrote halo copies over the last
+        # local rows (8 wall rows 66 m off in the first frame of a 2 -> 3 rank continuation)
         self.search.decomposed = self._decomp_given
+        self._rebuild()
+        self.search.x_build = np.zeros((0, 3))  # the next step rebuilds, as an uninterrupted run's does
 
     def gathered_particles(self) -> Particles | None:
         """Every particle in one serial Particles object on rank 0 (None elsewhere). Collective."""

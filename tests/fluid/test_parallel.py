@@ -297,3 +297,32 @@ def test_gauges_at_periodic_faces_on_several_ranks_match_serial(tmp_path, ranks)
     assert len({round(v, 6) for v in gs.values()}) > 1  # the pressures differ: a real check
     for k, v in gs.items():
         assert gp[k] == pytest.approx(v, rel=1e-8, abs=1e-8), k
+
+
+def test_a_continuation_on_another_rank_count_writes_its_first_frame_right(tmp_path):
+    """A restart of a 2-rank stokes-73.5 on 3 ranks, at the saved time (no step taken): its
+    first frame is the saved state. The sample written before the first step refreshed the
+    halos with the lists of the old distribution, which wrote halo copies over the last local
+    rows: 8 wall rows 66 m off."""
+    import shutil
+    import xml.etree.ElementTree as ET
+
+    import meshio
+    a, d = tmp_path / "a", tmp_path / "d"
+    mpirun(2, "-m", "cases", "run", "stokes-73.5", "--dx", "0.75", "--t-end", "36", "--set", "restart_dt=12",
+           "--set", "output_dt=0", "--canonical", "--quiet", "--out", a, timeout=120)
+    d.mkdir()
+    shutil.copy(a / "restart.npz", d / "restart.npz")
+    mpirun(3, "-m", "cases", "run", "stokes-73.5", "--restart", d / "restart.npz", "--quiet", timeout=120)
+
+    def last_frame(folder):
+        e = list(ET.parse(folder / "particles.pvd").getroot().iter("DataSet"))[-1]
+        m = meshio.read(folder / e.get("file"))
+        o = np.argsort(m.point_data["gid"])
+        return float(e.get("timestep")), m.points[o]
+    (ta, xa), (td, xd) = last_frame(a), last_frame(d)
+    assert ta == td and xa.shape == xd.shape
+    L = 73.5  # the lists' build wraps a row that drifted out of the periodic box into it
+    dxp = xa[:, 0] - xd[:, 0]
+    assert np.array_equal(xa[:, 1:], xd[:, 1:])
+    assert np.all(np.isclose(dxp, 0.0, atol=0) | np.isclose(np.abs(dxp), L, rtol=0, atol=1e-9))
