@@ -25,7 +25,7 @@ from pathlib import Path
 
 from . import output
 from .provenance import code_digest
-from .runner import RunFailed, run
+from .runner import RunFailed, make_folder, run
 from .scene import OUTPUT_ONLY, ConfigError
 
 FIXED_COLUMNS = ("variant", "value", "particles", "elements", "steps", "wall_s")
@@ -117,12 +117,7 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
                                   f"t_end >= {short:.6g}")
             tag = f"{vname}_{param}_{val}" if vname else f"{param}_{val}"
             plan.append((vname, val, settings, tag))
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"output folder {out} is an existing file, not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"cannot create the output folder {out}: {exc.strerror or exc}") from None
+    make_folder(out)
     rows = []
     total = len(plan)
     warm = False

@@ -148,12 +148,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     refused = None
     if root:  # the folder, before the build: one that cannot be written into stops here
         try:
-            if out.exists() and not out.is_dir():
-                raise ConfigError(f"output folder {out} is an existing file, not a folder")
-            try:
-                out.mkdir(parents=True, exist_ok=True)
-            except OSError as exc:
-                raise ConfigError(f"cannot create the output folder {out}: {exc.strerror or exc}") from None
+            make_folder(out)
             _check_writable(out)
             earlier = _earlier_files(out)  # what the earlier run in ``out`` wrote (its summary says)
         except ConfigError as exc:
@@ -417,6 +412,17 @@ def _restart_values(scene: Scene, saved: dict, values: dict, restart) -> dict:
                 f"with --restart only the run-control parameters may change: {', '.join(RUN_CONTROL)}")
         merged[key] = new
     return merged
+
+
+def make_folder(out: Path) -> None:
+    """The output folder ``out``, made if missing; ConfigError when it is a file or cannot be
+    made (the runner and the report's one check)."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"output folder {out} is an existing file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create the output folder {out}: {exc.strerror or exc}") from None
 
 
 def _check_writable(out: Path) -> None:

@@ -2,12 +2,8 @@
 continued run writes and which frames its .pvd lists, a parameter given two values, and the
 first timed run of a report (numba's first-use cost)."""
 import json
-import os
-import subprocess
-import sys
 import time
 import xml.etree.ElementTree as ET
-from pathlib import Path
 
 import meshio
 import pytest
@@ -18,14 +14,7 @@ from cases.scene import ConfigError
 from cases.scenes import get, registry
 from cases.scenes.hydrostatic import Hydrostatic
 
-ROOT = Path(__file__).resolve().parents[2]
-BASE = {"dx": 0.05, "t_end": 0.05, "restart_dt": 0.02, "output_dt": 0.02, "progress_s": 0.0}
-
-
-def cli(*args, cwd=ROOT):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "cases", *args], cwd=cwd, capture_output=True,
-                          text=True, timeout=120, env=env)
+from case_helpers import BASE, cli
 
 
 def one_error_line(r):

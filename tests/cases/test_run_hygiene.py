@@ -5,8 +5,6 @@ and runs that cannot give their metrics say so."""
 import json
 import os
 import signal
-import subprocess
-import sys
 from pathlib import Path
 
 import meshio
@@ -20,14 +18,7 @@ from cases.scene import ConfigError, Frame
 from cases.scenes import get
 from cases.scenes.hydrostatic import Hydrostatic
 
-ROOT = Path(__file__).resolve().parents[2]
-BASE = {"dx": 0.05, "t_end": 0.05, "restart_dt": 0.02, "output_dt": 0.02, "progress_s": 0.0}
-
-
-def cli(*args, cwd=ROOT):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "cases", *args], cwd=cwd, capture_output=True,
-                          text=True, timeout=120, env=env)
+from case_helpers import BASE, cli
 
 
 def listing(folder):
