@@ -7,9 +7,11 @@ An unstable run writes last_good.npz, a last frame and a summary with status "un
 then stops with its message. A Ctrl-C (the step in progress finishes first) or an unexpected
 error writes a summary with status "interrupted" or "failed" and the error, and restart.npz of
 the last step's end (or last_good.npz when stopped inside a step), then re-raises. A finished
-run's summary has status "completed"; the summary of an earlier run in ``out`` is removed at
-the start, and once the model is built a new run also removes that run's restart.npz,
-last_good.npz and the frames its .pvd files list. ``restart`` continues a saved state: only run-control parameters (RUN_PARAMS: t_end,
+run's summary has status "completed". The summary lists the run's files (``files``) and is
+written with status "running" before the first step and again as each series starts; once the
+model is built (a refused or failed build leaves the folder as it was) a new run removes the
+files the earlier run's summary lists, and nothing a run of this program did not write. A
+SIGTERM is handled as a Ctrl-C. ``restart`` continues a saved state: only run-control parameters (RUN_PARAMS: t_end,
 intervals, max_steps) may then differ from the saved ones, and not to an end the state is past.
 config.json and the summary name the run (``run_id``, kept by a continuation): a continuation
 keeps the earlier ParaView frames only in a folder whose config.json names its run.
