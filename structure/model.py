@@ -140,6 +140,20 @@ class EnergyAccount:
                 w.writerow([f"{v:.10g}" for v in r])
 
 
+def _prescribed(fn, t: float, nodes: np.ndarray) -> np.ndarray:
+    """fn(t) of a prescription: a scalar or one value per node (StructureInputError naming the
+    time and the shape otherwise: a broadcast error deep in advance() before). A NaN is left to
+    the stability guard, which names the node and keeps the last good state."""
+    try:
+        val = np.asarray(fn(t), dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise StructureInputError(f"Structure.prescribe: fn({t!r}) gave no number ({exc})") from None
+    if val.shape not in ((), (1,), (len(nodes),)):
+        raise StructureInputError(f"Structure.prescribe: fn({t!r}) = {val.tolist()!r}; allowed: a scalar "
+                                  f"or {len(nodes)} values (one per node)")
+    return val
+
+
 class Structure:
     """Explicit finite-element structure on a :class:`StructureMesh` (2D or 3D).
 
@@ -653,9 +667,9 @@ class Structure:
         if first:  # v(0) of prescribed DOFs consistent with the prescription
             for nodes, i, idx, fn, kind in self.prescribed:
                 if kind == "velocity":
-                    self.v[idx] = fn(0.0)
+                    self.v[idx] = _prescribed(fn, 0.0, nodes)
                 else:
-                    self.v[idx] = (np.asarray(fn(dt)) - np.asarray(fn(0.0))) / dt
+                    self.v[idx] = (_prescribed(fn, dt, nodes) - _prescribed(fn, 0.0, nodes)) / dt
         np.copyto(self.v_old, self.v)
         # 4: rigid bodies
         self._wb = wb
@@ -670,11 +684,11 @@ class Structure:
         # 5: prescribed motion
         for nodes, i, idx, fn, kind in self.prescribed:
             if kind == "velocity":
-                self.v[idx] = fn(t + 0.5 * dt)
+                self.v[idx] = _prescribed(fn, t + 0.5 * dt, nodes)
             elif i < self.dim:
-                self.v[idx] = (self.X0[nodes, i] + np.asarray(fn(t + dt)) - self.x[nodes, i]) / dt
+                self.v[idx] = (self.X0[nodes, i] + _prescribed(fn, t + dt, nodes) - self.x[nodes, i]) / dt
             else:
-                self.v[idx] = (np.asarray(fn(t + dt)) - self.th[nodes]) / dt
+                self.v[idx] = (_prescribed(fn, t + dt, nodes) - self.th[nodes]) / dt
         # 6: central difference (the first step kicks over dt/2 from the given v(0))
         kernels.central_difference(self.v, self.x, self.th, self.R, self.a_force, self.m, self.free,
                                    self.alpha, h, dt, self.dim, self.du)
@@ -941,6 +955,17 @@ class Structure:
         if not self.finalized:
             raise StructureInputError("Structure.load_state: call finalize() first (with the safety of the "
                                       "saved run), then load the state")
+        arrays = ("x", "v", "th", "R", "f_int_prev", "f_ext_prev", "f_dmp_prev", "f_react_prev", "du_prev",
+                  "f_coupling")
+        need = arrays + ("t", "steps", "W", "first", "dt_prev") + tuple(f"bag{i}" for i in range(len(self.airbags)))
+        missing = [k for k in need if k not in s]
+        if missing:
+            raise StructureInputError(f"Structure.load_state: the state lacks {', '.join(missing)}; allowed: "
+                                      f"a state() of this model")
+        for k in arrays:  # a state of another mesh (a broadcast error deep inside before)
+            if np.shape(s[k]) != getattr(self, k).shape:
+                raise StructureInputError(f"Structure.load_state: field '{k}' has shape {np.shape(s[k])}, this "
+                                          f"model's {getattr(self, k).shape}; allowed: a state() of this model")
         self.x[:] = s["x"]
         self.v[:] = s["v"]
         self.th[:] = s["th"]

@@ -287,3 +287,32 @@ def test_sections_spheres_orientations_steps_and_planar_inertia_are_checked():
         s.advance("1e-6")
     with pytest.raises(StructureInputError, match="allowed in 2D: one moment"):
         RigidBody(2, 1.0, [1.0, 2.0], [0.0, 0.0])
+
+
+def test_load_state_names_what_is_missing_or_of_another_model():
+    s = _beam()
+    s.fix("start")
+    s.finalize()
+    s.advance()
+    st = s.state()
+    t = _beam()
+    t.fix("start")
+    t.finalize()
+    with pytest.raises(StructureInputError, match="the state lacks x"):
+        t.load_state({k: v for k, v in st.items() if k != "x"})
+    other = _beam(6)
+    other.fix("start")
+    other.finalize()
+    with pytest.raises(StructureInputError, match=r"field 'x' has shape \(5, 2\), this model's \(7, 2\)"):
+        other.load_state(st)
+    t.load_state(st)
+    assert np.array_equal(t.x, s.x)
+
+
+def test_a_prescription_of_the_wrong_length_is_named():
+    """(a NaN one is the stability guard's: test_stability)"""
+    s = _beam()
+    s.prescribe(np.array([0, 4]), "uy", lambda t: np.zeros(3))
+    s.finalize()
+    with pytest.raises(StructureInputError, match=r"fn\(.*\) = \[0.0, 0.0, 0.0\]; allowed: a scalar or 2 values"):
+        s.advance()
