@@ -251,7 +251,7 @@ class FluidSolver:
             refuse(i, "kind", int(P.kind[i]), "0 (fluid), 1 (boundary) or 2 (gauge)")
         if cfg.domain is not None:
             lo, hi = (np.asarray(b, dtype=float) for b in cfg.domain)
-            bad = ~((P.x[:n] > lo) & (P.x[:n] < hi)).all(axis=1)
+            bad = ~((P.x[:n] >= lo) & (P.x[:n] <= hi)).all(axis=1)  # as the guard's first_outside
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 refuse(i, "x", P.x[i].tolist(), f"inside the domain {lo.tolist()} .. {hi.tolist()} at the start")
