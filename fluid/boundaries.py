@@ -79,7 +79,8 @@ class Walls:
                                  f"at t = {t!r}; allowed: finite values")
             if self.planar and (xb[:, 2].any() or vb[:, 2].any()):
                 raise ValueError(f"wall group {grp}: its motion moves rows off the plane of a 2D scene at "
-                                 f"t = {t!r} (z = {float(np.abs(xb[:, 2]).max()):.3g} m); allowed: z = 0")
+                                 f"t = {t!r} (largest |z| {float(np.abs(xb[:, 2]).max()):.3g} m, |v_z| "
+                                 f"{float(np.abs(vb[:, 2]).max()):.3g} m/s); allowed: z = 0, v_z = 0")
             for a, lo, hi in self.periodic:
                 _same_branch(P.x, rows, xb, a, hi - lo)
             P.x[rows] = xb

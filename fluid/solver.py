@@ -242,9 +242,11 @@ class FluidSolver:
         for name in ("rho", "m"):
             a = getattr(P, name)[:n]
             bad = ~(np.isfinite(a) & (a > 0))
+            if name == "m":  # a gauge row may carry no mass (it takes part in no sum)
+                bad &= ~((P.kind[:n] == 2) & (a == 0.0))
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
-                refuse(i, name, float(a[i]), "a finite number > 0")
+                refuse(i, name, float(a[i]), "a finite number > 0 (a gauge row's mass: 0 too)")
         bad = ~np.isin(P.kind[:n], (0, 1, 2))
         if bad.any():
             i = int(np.flatnonzero(bad)[0])

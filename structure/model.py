@@ -144,10 +144,11 @@ def _prescribed(fn, t: float, nodes: np.ndarray) -> np.ndarray:
     """fn(t) of a prescription: a scalar or one value per node (StructureInputError naming the
     time and the shape otherwise: a broadcast error deep in advance() before). A NaN is left to
     the stability guard, which names the node and keeps the last good state."""
+    out = fn(t)  # an error inside the user's function is theirs, with its own traceback
     try:
-        val = np.asarray(fn(t), dtype=float)
+        val = np.asarray(out, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise StructureInputError(f"Structure.prescribe: fn({t!r}) gave no number ({exc})") from None
+        raise StructureInputError(f"Structure.prescribe: fn({t!r}) = {out!r} is no number ({exc})") from None
     if val.shape not in ((), (1,), (len(nodes),)):
         raise StructureInputError(f"Structure.prescribe: fn({t!r}) = {val.tolist()!r}; allowed: a scalar "
                                   f"or {len(nodes)} values (one per node)")

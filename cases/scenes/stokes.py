@@ -101,8 +101,8 @@ Metrics (summary.json), over t in [T_ramp + T, t_end] (periods 3 to 10 by defaul
   tank, or an overturning crest); a gauge that lost it gives no heights, periods, crests or
   troughs (a 10.4 m wave's heights were 56 % off, from the waves the gauges still saw);
 * ``height_decay_rel``: -(slope of the linear fit of the wave heights against time) x 10 T / H
-  (decay over 10 periods; target < 3 %); NaN for a window shorter than 5 periods (the free
-  wave's beat, 3.1-3.6 T, would pass for a decay);
+  (decay over 10 periods; target < 3 %); NaN for a window of samples shorter than 4 periods
+  (the free wave's beat, 3.1-3.6 T, would pass for a decay; the quiet ramp leaves 4.35);
 * ``drift_error_rel``: max over tracers of |U - U_s(z0)|/U_s(z0), U the tracer's mean speed
   between its mean positions over the first and the last Lagrangian period of the window;
   per tracer ``drift_err_tr{i}``;
@@ -144,7 +144,7 @@ from .floating_box import CoupledModel
 G = 9.81
 N_GAUGES = 3
 GAUGE_BASE = -0.5  # level gauges start at y = GAUGE_BASE * depth and look up
-DECAY_MIN_PERIODS = 5.0  # height_decay_rel needs a window of at least this many periods
+DECAY_MIN_PERIODS = 4.0  # height_decay_rel needs a window of at least this many periods
 TRACER_DEPTHS = (0.0, 0.25, 0.5)  # label depth below SWL as a fraction of d (0: the top row)
 #: relaxation time of ``hold_current`` [wave periods]: long beside a step, short beside the
 #: growth of the floor-fed current (periods)
@@ -176,12 +176,13 @@ class StokesScene(Scene):
             Param("L", self.L_default, "wave length = tank length (periodic) [m]", lo=1e-6, hi=1e5),
             Param("depth", self.depth_default, "tank depth below the still-water level [m]", lo=1e-6, hi=1e4),
             Param("deep", True, "deep-water Stokes theory (the paper's); false: finite depth "
-                  "water_depth"),
+                  "water_depth (> depth)"),
             Param("amplitude_dispersion", True, "deep water: drive and start the wave at Stokes' "
                   "third-order frequency sqrt(g k)(1 + (ka)^2/2) (T 1.5 % shorter here); false: "
                   "the linear one (2.6 % higher waves, fluid/wavemaker.py)"),
-            Param("water_depth", 0.0, "water depth of the finite-depth theory [m]; 0: the tank "
-                  "depth (only with deep = false)", lo=0.0),
+            Param("water_depth", 0.0, "water depth of the finite-depth theory [m], only with deep = "
+                  "false, and then > depth (a floor on the theory's sea bed only slides and makes "
+                  "almost no wave)", lo=0.0),
             Param("ramp_periods", 2.0, "ramp time of the floor motion [wave periods], > 0; with "
                   "twin_ramp within what its halves can make (1.80-3.10 here; the tank sets it); "
                   "ignored with developed or quiet_ramp", lo=0.0, hi=10.0),
@@ -408,7 +409,8 @@ class StokesScene(Scene):
             hh, tt = np.concatenate(heights), np.concatenate(h_times)
             # a slope through the waves of a short window is the beat's phase, not a decay
             # (a 2.2-period window gave 1.6-1.8 against 0.015 over the full run)
-            if len(hh) >= 3 and np.ptp(tt) > 0 and t1 - t0 >= DECAY_MIN_PERIODS * T:
+            span = min(t1, float(t[inw][-1])) - t0 if inw.any() else 0.0  # the samples' (max_steps)
+            if len(hh) >= 3 and np.ptp(tt) > 0 and span >= DECAY_MIN_PERIODS * T * (1.0 - 1e-9):
                 slope = np.polyfit(tt, hh, 1)[0]
                 out["height_decay_rel"] = -slope * 10.0 * T / H
             else:

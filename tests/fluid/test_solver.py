@@ -520,3 +520,14 @@ def test_gauge_and_wall_motion_inputs_are_refused_by_name():
         with pytest.raises(ValueError, match=words):
             S = FluidSolver(cfg, P, walls=walls)
             S.step()
+
+
+def test_a_row_on_the_domain_bound_and_a_massless_gauge_row_are_taken():
+    """The start check takes the bounds as the guard does (a 2D domain from z = 0 held every
+    row on its bound), and a gauge row may carry no mass."""
+    cfg, P = tank()
+    cfg.domain = ((-0.5, -0.5, 0.0), (1.5, 1.0, 1.0))
+    FluidSolver(cfg, P)
+    cfg, P = tank()
+    P.kind[3], P.m[3] = Kind.GAUGE, 0.0
+    FluidSolver(cfg, P)
