@@ -12,6 +12,7 @@ Fixed groups are never touched after the start.
 """
 from __future__ import annotations
 
+import math
 from typing import Callable, Protocol
 
 import numpy as np
@@ -74,10 +75,11 @@ class Walls:
             xb, vb = self._buf[grp]
             motion.evaluate(t, self._x0[grp], xb, vb)
             # a motion's bad output named by its group, not by a particle's instability later
-            if not (np.isfinite(xb).all() and np.isfinite(vb).all()):
+            bad = _bad_motion(xb, vb, self.planar)
+            if bad == 1:
                 raise ValueError(f"wall group {grp}: its motion gave a non-finite position or velocity "
                                  f"at t = {t!r}; allowed: finite values")
-            if self.planar and (xb[:, 2].any() or vb[:, 2].any()):
+            if bad == 2:
                 raise ValueError(f"wall group {grp}: its motion moves rows off the plane of a 2D scene at "
                                  f"t = {t!r} (largest |z| {float(np.abs(xb[:, 2]).max()):.3g} m, |v_z| "
                                  f"{float(np.abs(vb[:, 2]).max()):.3g} m/s); allowed: z = 0, v_z = 0")
@@ -85,6 +87,20 @@ class Walls:
                 _same_branch(P.x, rows, xb, a, hi - lo)
             P.x[rows] = xb
             P.v[rows] = vb
+
+
+@njit(cache=True)
+def _bad_motion(xb, vb, planar):
+    """0 when every row of a motion's output is finite (and, ``planar``, at z = 0, v_z = 0), 1
+    for a non-finite value, 2 for a row off the plane (one scan, no temporary arrays)."""
+    off = False
+    for k in range(xb.shape[0]):
+        for d in range(3):
+            if not (math.isfinite(xb[k, d]) and math.isfinite(vb[k, d])):
+                return 1
+        if planar and (xb[k, 2] != 0.0 or vb[k, 2] != 0.0):
+            off = True
+    return 2 if off else 0
 
 
 @njit(cache=True)
