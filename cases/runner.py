@@ -37,7 +37,7 @@ from .scene import RUN_PARAMS, ConfigError, Scene
 RESTART_FILE = "restart.npz"
 #: the message of the summary written while a run is in progress (status "running")
 RUNNING = ("in progress, or stopped without writing its record: killed (SIGKILL, the system's "
-           "out-of-memory killer), or failed under mpiexec (the failing rank's message is on stderr)")
+           "out-of-memory killer), also one rank of an mpiexec run (its message, if any, is on stderr)")
 
 
 class RunFailed(RuntimeError):
@@ -156,6 +156,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         except ConfigError as exc:
             refused = str(exc)
     refused = _from_root(refused)  # every rank stops alike (the others would wait in the build)
+    run_id = _from_root(run_id)  # one name on every rank (a failing rank marks rank 0's record)
     if refused is not None:
         raise ConfigError(refused)
     t_wall0 = time.perf_counter()
@@ -335,7 +336,9 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     except BaseException as exc:  # Ctrl-C or a bug: keep the record of the run, then re-raise
         if _world_size() > 1:
             # the record needs collective calls (counts, gathers) that the other ranks, still
-            # stepping, will not make: re-raise at once so that abort_on_error ends every rank
+            # stepping, will not make: this rank marks the record alone, then re-raises at once
+            # so that abort_on_error ends every rank
+            _mark_rank_failure(out, run_id, exc, model, t_wall0)
             raise
         progress.done()
         for s in series.values():
@@ -558,6 +561,31 @@ def _world_size() -> int:
     except ImportError:  # pragma: no cover
         return 1
     return MPI.COMM_WORLD.size if MPI.Is_initialized() else 1
+
+
+def _mark_rank_failure(out: Path, run_id: str, exc: BaseException, model, t_wall0: float) -> None:
+    """Under mpiexec, a rank that fails turns the run's "running" record (rank 0's, with the
+    files it lists) into its failure, alone: no collective call, no restart file. A record that
+    is not this run's, or already ended (another rank's failure came first), is left alone."""
+    from mpi4py import MPI
+    path = out / "summary.json"
+    try:
+        summary = json.loads(path.read_text())
+    except (OSError, ValueError):  # not yet written (a failure in the first step), or damaged
+        return
+    if not isinstance(summary, dict) or summary.get("run_id") != run_id or summary.get("status") != "running":
+        return
+    failed = "interrupted" if isinstance(exc, KeyboardInterrupt) else "failed"
+    text = (f"{failed} on rank {MPI.COMM_WORLD.rank} of {MPI.COMM_WORLD.size} at step {model.steps}, "
+            f"t = {model.t:.6g} s: {type(exc).__name__}")
+    text += f": {exc}" if str(exc) else ""
+    text += "; the other ranks were ended with it (no restart file: writing one needs every rank)"
+    summary.update(status=failed, message=text, steps=int(model.steps), t=float(model.t),
+                   wall_s=time.perf_counter() - t_wall0, metrics={})
+    try:
+        output.write_json(path, summary)
+    except OSError:  # the folder went away: the message is on stderr all the same
+        pass
 
 
 def _save_after_failure(model, phase: str, save_restart, out: Path, root: bool) -> str:

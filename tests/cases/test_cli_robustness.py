@@ -233,3 +233,10 @@ def test_unexpected_error_on_one_rank_ends_every_rank(tmp_path):
     assert r.returncode != 0
     assert "injected failure on rank 1" in r.stderr and "rank 1 of 2 failed" in r.stderr
     assert wall < 60  # start-up and compilation included; it hung before
+    # the failing rank ended the run's record (it said "running" before), with rank 0's files
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["status"] == "failed"
+    assert summary["message"].startswith("failed on rank 1 of 2 at step 3, t = ")
+    assert "RuntimeError: injected failure on rank 1" in summary["message"]
+    assert summary["steps"] == 3 and summary["metrics"] == {}
+    assert {"config.json", "summary.json", "front.csv", "particles.pvd"} <= set(summary["files"])
