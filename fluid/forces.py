@@ -44,6 +44,15 @@ FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 #: the pair loops scalar; with the NumPy model a division by zero gives inf/NaN instead (the
 #: stability guard reports it) and LLVM may vectorise
 KERNEL_OPTS = dict(cache=True, parallel=True, fastmath=FAST, error_model="numpy")
+#: the row-by-row loops below sum each row's list in list order, the order the bits of a
+#: distributed run rest on: without 'reassoc' LLVM may not split those sums into vector lanes.
+#: With it (and 'nsz') the momentum loop's code, and so its last bits, differed between a
+#: process that compiled it and one that loaded it from numba's cache (numba 0.68.1,
+#: parallel=True): one rank count against another, or a continued run against an uninterrupted
+#: one, then differ (tests/fluid/test_determinism.py). The symmetric loops (symmetric.py)
+#: keep it: their scatter to the partner row leaves nothing to split, and they gave the same
+#: bits either way.
+ROW_OPTS = dict(KERNEL_OPTS, fastmath=FAST - {"reassoc"})
 
 
 @njit(cache=True, inline="always")
@@ -98,7 +107,7 @@ def pressure_terms(p, rho, pr, r0, r1):
         pr[i] = p[i] / (rho[i] * rho[i])
 
 
-@njit(**KERNEL_OPTS)
+@njit(**ROW_OPTS)
 def continuity(x, v, rho, m, V, kind, i0, i1, nbr_start, nbr, kernel_id, h, s,
                delta, c0, rho0, g, drho, pair_F, pair_j, n_int):
     """D rho/Dt (eq. 1, plus delta-SPH) of rows [i0, i1).
@@ -167,7 +176,7 @@ def _continuity_row(gradient, i, x, v, rho, m, V, kind, nbr_start, nbr, inv_h, s
     n_int[i] = np.int64(kk - k0)
 
 
-@njit(**KERNEL_OPTS)
+@njit(**ROW_OPTS)
 def xsph(x, v, rho, m, kind, i0, i1, nbr_start, pair_j, n_int, kernel_id, h, s, eps, dx_xsph):
     """XSPH correction of the fluid rows in [i0, i1), paper eq. (4) (Monaghan 1989, v_ji = v_j - v_i):
         dx_i = eps sum_j m_j v_ji / rho_ij W_ij,  rho_ij = (rho_i + rho_j)/2, fluid neighbours j.
@@ -198,7 +207,7 @@ def xsph(x, v, rho, m, kind, i0, i1, nbr_start, pair_j, n_int, kernel_id, h, s, 
         dx_xsph[i, 2] = eps * xs2
 
 
-@njit(**KERNEL_OPTS)
+@njit(**ROW_OPTS)
 def momentum(x, v, rho, pr, c, m, kind, i0, i1, nbr_start, pair_j, n_int, pair_F, h,
              alpha, beta, varphi2, g, a, limits):
     """Dv/Dt (eq. 2 with eq. 3 and gravity) of the fluid rows in [i0, i1).
