@@ -6,6 +6,10 @@ seen to differ (fluid/forces.py, ROW_OPTS), and then so do the last bits of a ru
 continued in a new process against the uninterrupted one, one rank count against another.
 The driver runs every loop family twice, each in a fresh process: first with an empty cache
 (everything compiled), then with the cache that run left (everything loaded).
+
+The number of numba threads: the canonical sums (each row its own list, in list order) give
+the same bits on 1 and 2 threads; the symmetric loops do not promise that (each thread's
+chunk scatters into its own buffer, and the buffers are merged in chunk order).
 """
 import os
 import subprocess
@@ -33,3 +37,16 @@ def test_compiled_and_cached_loops_give_the_same_bits(tmp_path):
     assert a.keys() == b.keys() and len(a) == 15
     differ = [k for k in a if not np.array_equal(a[k], b[k])]
     assert not differ, differ
+
+
+def test_canonical_sums_do_not_depend_on_the_thread_count(tmp_path):
+    runs = []
+    for threads in ("1", "2"):
+        env = dict(os.environ, NUMBA_NUM_THREADS=threads, PYTHONPATH=str(ROOT))
+        out = tmp_path / f"t{threads}.npz"
+        subprocess.run([sys.executable, str(DRIVER), str(out), "canonical"], cwd=ROOT, env=env,
+                       check=True, timeout=600)
+        with np.load(out) as f:
+            runs.append({k: f[k] for k in f.files})
+    assert len(runs[0]) == 3
+    assert all(np.array_equal(runs[0][k], runs[1][k]) for k in runs[0])
