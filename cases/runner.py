@@ -28,6 +28,7 @@ import uuid
 import zipfile
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from . import output
@@ -187,6 +188,12 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         if not same_run:
             _remove_earlier_run(out, earlier, keep=Path(restart) if restart is not None else None)
         output.write_json(out / "config.json", config)
+    threads = numba.get_num_threads()  # the symmetric pair loops' bits depend on it
+    if state is not None and "r_threads" in state and int(state["r_threads"]) != threads and _fluid(model) is not None \
+            and not _canonical(model):
+        progress.note(f"{scene.name}: continued on {threads} numba thread(s), saved on {int(state['r_threads'])}: "
+                      f"the run agrees with the uninterrupted one to round-off, not bit for bit "
+                      f"(NUMBA_NUM_THREADS={int(state['r_threads'])} or --canonical for the same bits)")
     short = scene.metrics_from(cfg)
     if cfg["t_end"] < short:
         progress.note(f"{scene.name}: t_end = {cfg['t_end']:.6g} s ends before {short:.6g} s, where the "
@@ -237,6 +244,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         st = {"m_" + k: v for k, v in model.state().items()}
         st["r_next"] = np.array([next_sample, next_frame, next_restart])
         st["r_clock"] = np.array([float(model.t), float(model.steps)])  # checked before a continuation's build
+        st["r_threads"] = np.array(threads)
         st["r_config"] = np.array(json.dumps(config, default=output._jsonable))
         st["r_series"] = np.array(json.dumps({n: {c: v for c, v in s.data.items()} for n, s in series.items()}))
         st["r_pvd"] = np.array(json.dumps({n: p.entries for n, p in pvd.items()}))
@@ -253,6 +261,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             "parameters": cfg,
             **(_sizes(model) if counts is None else counts),
             "canonical": _canonical(model),
+            "threads": threads,
             "steps": int(model.steps),
             "t": float(model.t),
             "wall_s": time.perf_counter() - t_wall0,
@@ -653,12 +662,17 @@ class _DeferredInterrupt:
         return False
 
 
-def _canonical(model) -> bool:
-    """Whether the distributed fluid summed in global-id order (fluid/parallel.py)."""
+def _fluid(model):
+    """The model's fluid solver, None for a structure alone."""
     fluid = getattr(model, "solver", None)
     if fluid is None:  # a coupled model (cases/scenes/floating_box.py CoupledModel)
         fluid = getattr(getattr(model, "c", None), "fluid_solver", None)
-    return bool(getattr(fluid, "canonical", False))
+    return fluid if hasattr(fluid, "P") else None
+
+
+def _canonical(model) -> bool:
+    """Whether the distributed fluid summed in global-id order (fluid/parallel.py)."""
+    return bool(getattr(_fluid(model), "canonical", False))
 
 
 def _from_root(value):

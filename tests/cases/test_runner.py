@@ -84,6 +84,37 @@ def test_restart_bit_for_bit(tmp_path):
     assert np.array_equal(m1.point_data["velocity"][o1], m2.point_data["velocity"][o2])
 
 
+def test_a_continuation_on_another_thread_count_says_its_bits_differ(tmp_path):
+    import io
+
+    import numba
+    import cases.runner as runner
+    sc = get("dam-break")
+    n0 = numba.get_num_threads()
+    other = 1 if n0 > 1 else 2
+    if other > numba.config.NUMBA_NUM_THREADS:
+        pytest.skip("one numba thread only")
+    base = {"dx": 0.05715 / 8, "t_end": 0.02, "output_dt": 0.0, "sample_dt": 0.01, "restart_dt": 0.01}
+    full = run(sc, base, tmp_path / "full", quiet=True)
+    assert full["threads"] == n0
+    assert int(np.load(tmp_path / "full" / "restart.npz")["r_threads"]) == n0
+    notes = []
+    orig = runner.Progress.note
+    runner.Progress.note = lambda self, text: notes.append(text)
+    try:
+        run(sc, {}, tmp_path / "same", restart=tmp_path / "full" / "restart.npz", quiet=True)
+        assert notes == []  # the same thread count: nothing to say
+        numba.set_num_threads(other)
+        cont = run(sc, {}, tmp_path / "cont", restart=tmp_path / "full" / "restart.npz", quiet=True)
+    finally:
+        numba.set_num_threads(n0)
+        runner.Progress.note = orig
+    assert cont["threads"] == other
+    assert len(notes) == 1
+    assert f"continued on {other} numba thread(s), saved on {n0}" in notes[0]
+    assert "round-off, not bit for bit" in notes[0]
+
+
 def test_coupled_restart_bit_for_bit(tmp_path):
     """A coupled run (fluid, sub-cycled elastic plate, contact) stopped and continued repeats
     the uninterrupted one bit for bit: every sampled series after the restart (the wall-time
