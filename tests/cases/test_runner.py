@@ -85,9 +85,8 @@ def test_restart_bit_for_bit(tmp_path):
 
 
 def test_a_continuation_on_another_thread_count_says_its_bits_differ(tmp_path):
-    import io
-
     import numba
+
     import cases.runner as runner
     sc = get("dam-break")
     n0 = numba.get_num_threads()
