@@ -26,6 +26,16 @@ One coupling window [t^n, t^n+1] (structure first, conventional serial staggered
 With k = 1 the particles and the nodes are at the same time level when the forces are
 evaluated, and both kick their velocities with the same force impulse: the scheme is the
 leap-frog / central-difference scheme of one explicit code (as in the paper's FE code).
+
+Open: with k > 1 the linearised force is not the F^n the fluid's particles were kicked with
+(the springs are anchored where the particles were at t^n, while they move on), so the
+structure receives another impulse than the fluid gives, an error of first order in the
+fluid step: a blob on a free beam lost a third of the impulse it gave
+(tests/coupling/test_coupled.py, strict xfail), the falling ring of cylinder-drop received
+1.8 x the fluid's impulse, the dam-break gate's tip moved 0.6 x as far. The scenes whose
+structure moves freely (cylinder-drop, dam-break-gate) therefore default to subcycle=False;
+a light structure that needs the linearisation for its stability (plate-hydrostatic's
+membrane test) keeps it.
 """
 from __future__ import annotations
 

@@ -173,3 +173,63 @@ def test_coupled_refuses_mismatched_sides_before_any_exchange():
         Coupled(fluid, beam(), "all", contact={"speed": 1})
     with pytest.raises(ValueError, match="'two_sided' = 'yes'"):
         Coupled(fluid, beam(), "all", two_sided="yes")
+
+
+def blob_on_free_beam(subcycle):
+    """A 0.4 x 0.2 m water blob (80 kg/m) at 1 m/s down onto a free aluminium-density beam
+    (27 kg/m, E = 0.7 GPa, 20 elements), no gravity, no walls: the total momentum is the
+    blob's at the start, 80 N s/m down, and nothing outside changes it."""
+    from cases.fluid_model import new_particles
+    from coupling.contact import ContactConfig
+    from coupling.coupled import Coupled
+    from fluid.geometry import lattice
+    from fluid.solver import FluidConfig, FluidSolver
+    from structure import BeamSection, Material, Structure, StructureMesh
+    dx = 0.02
+    fc = FluidConfig(dim=2, dx=dx, c0=20.0, g=0.0, alpha=0.05, delta=0.1)
+    P = new_particles(lattice((0.3, 0.011), (0.7, 0.22), dx, 2, fluid=fc), np.zeros((0, 3)))
+    n = P.n_local
+    P.rho[:n], P.m[:n], P.v[:n, 1] = 1000.0, 1000.0 * dx * dx, -1.0
+    fc.domain = ((-5, -5, -1), (5, 5, 1))
+    base = StructureMesh.line(20, 1.0)
+    conn = base.cells["line"]
+    mesh = StructureMesh(base.points, {"line": conn}, dict(base.node_sets), {"wet": conn[:, ::-1].copy()})
+    s = Structure(mesh, name="beam")
+    s.add_beams(BeamSection.rectangle(Material(7e8, 0.3, 2700.0), 1.0, 0.01, plane_strain=True))
+    s.set_gravity([0.0, 0.0])
+    s.finalize()
+    c = Coupled(FluidSolver(fc, P), s, "wet", contact=ContactConfig(damping=0.0), subcycle=subcycle)
+    mn = s.m_nodal.reshape(-1, s.ndn)[:, :2]
+
+    def momentum():
+        Q = c.fluid_solver.P
+        k = Q.n_local
+        return float((Q.m[:k] * Q.v[:k, 1]).sum()), float((mn[:, 1] * s.v.reshape(-1, s.ndn)[:, 1]).sum())
+    return c, momentum
+
+
+def test_without_subcycling_the_interface_conserves_momentum():
+    """Every structure step a coupled step (the scenes' default where the structure moves
+    freely): the structure receives exactly the impulse the fluid gives (the k = 1 scheme of
+    the module docstring of coupling/coupled.py)."""
+    c, momentum = blob_on_free_beam(subcycle=False)
+    p0 = sum(momentum())
+    while c.t < 0.03:
+        c.step()
+    pf, ps = momentum()
+    assert c.S.substeps == 1 and ps < -2.0          # the beam took up a tenth of the blob's
+    assert abs(pf + ps - p0) < 1e-12 * abs(p0)
+
+
+@pytest.mark.xfail(strict=True, reason="open: the linearised contact force of a sub-cycled "
+                   "window is not the force F^n the fluid's particles were kicked with "
+                   "(coupling/coupled.py): by t = 0.03 s the beam here received 13.2 N s/m of "
+                   "the 19.6 the blob lost (6.5 N s/m missing; without sub-cycling 14.6 of 14.6)")
+def test_subcycled_interface_conserves_momentum():
+    c, momentum = blob_on_free_beam(subcycle=True)
+    p0 = sum(momentum())
+    while c.t < 0.03:
+        c.step()
+    pf, ps = momentum()
+    assert c.S.substeps > 1 and ps < -2.0
+    assert abs(pf + ps - p0) < 0.01 * abs(ps)
