@@ -137,6 +137,8 @@ def _check_inputs(names, two_sided, dt_max) -> None:
 
 #: the most structure sub-steps one fluid step may take (StructureSide.solve)
 MAX_SUBSTEPS = 10_000
+#: windows in a row that need fewer sub-steps before the count comes down (StructureSide.solve)
+SUBSTEP_HOLD = 100
 
 
 class StructureSide:
@@ -148,6 +150,7 @@ class StructureSide:
         self.nodes = np.unique(faces_global)
         self.subcycle = subcycle
         self.substeps = 0
+        self.fewer = 0      # windows in a row that needed fewer sub-steps than the last
         self.mass = interface_masses(s, self.nodes)
         self.v_secant = self._pad(s.velocities()[self.nodes])
         self.wall = 0.0
@@ -196,6 +199,20 @@ class StructureSide:
                 f"coupling: the structure's stable step {hmax:.3e} s is {dt / hmax:.3g} times shorter than "
                 f"the fluid's {dt:.3e} s at t = {s.t:.6g} s; allowed: at most {MAX_SUBSTEPS} sub-steps per "
                 f"fluid step (a softer or heavier structure, longer elements, or a smaller fluid dx)")
+        # the count rises at once, and comes down only after SUBSTEP_HOLD windows in a row
+        # that needed fewer: a fluid step wandering about a multiple of the stable step made
+        # the sub-step jump between 1 x and 1/2 x of it from window to window, and the
+        # central difference grows under such jumps (a steel beam: |u| 7e23 m within 8,000
+        # windows of a step +-2 % about its stable step, 1.9e-6 m with the hold;
+        # tests/coupling/test_coupled.py)
+        if k < self.substeps:
+            self.fewer += 1
+            if self.fewer < SUBSTEP_HOLD:
+                k = self.substeps
+            else:
+                self.fewer = 0
+        else:
+            self.fewer = 0
         h = dt / k
         Kd = K.reshape(-1, 3, 3)[:, :d, :d] if K is not None else None
         live = None if Kd is None else np.abs(Kd).reshape(len(Kd), -1).max(axis=1) > 0
@@ -500,7 +517,7 @@ class Coupled:
               ("ps", "_fresh_force"), ("ps", "windows"),
               ("pf", "_motion"), ("pf", "_force"), ("pf", "_force_in"), ("pf", "_fresh_motion"),
               ("pf", "_fresh_force"), ("pf", "windows"),
-              ("S", "v_secant"), ("S", "substeps"),
+              ("S", "v_secant"), ("S", "substeps"), ("S", "fewer"),
               ("F", "xn"), ("F", "vn"), ("F", "f_part"), ("F", "k_part"), ("F", "f_nodes"),
               ("F", "k_nodes"), ("F", "_crossings_local"), ("F", "_stepping"),
               ("contact", "stats"), ("contact", "crossings"))

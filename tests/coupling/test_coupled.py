@@ -233,3 +233,38 @@ def test_subcycled_interface_conserves_momentum():
     pf, ps = momentum()
     assert c.S.substeps > 1 and ps < -2.0
     assert abs(pf + ps - p0) < 0.01 * abs(ps)
+
+
+@pytest.mark.parametrize("kind", ["beam", "shell"])
+def test_substep_count_does_not_flip_between_windows(kind):
+    """A fluid step that wanders about the structure's stable step (+-2 %) must not make the
+    sub-step count flip between 1 and 2 from window to window: the central difference with a
+    step that jumps by 2 x back and forth grows (found by a review helper: this clamped steel
+    beam of 20 elements reached |u| = 7e23 m within these 8,000 windows); with a steady count
+    it stays at its initial 1e-3 m/s motion's size (1.9e-6 m)."""
+    from coupling.coupled import StructureSide
+    from structure import BeamSection, Material, ShellSection, Structure, StructureMesh
+    mat = Material(E=210e9, nu=0.3, rho=7850.0)
+    if kind == "beam":
+        s = Structure(StructureMesh.line(20, 1.0))
+        s.add_beams(BeamSection.rectangle(mat, 0.02, 0.02))
+        s.fix("start")
+        faces = np.array([[19, 20]])
+    else:
+        s = Structure(StructureMesh.rectangle(6, 6, 1, 1))
+        s.add_shells(ShellSection(mat, 0.01))
+        s.fix("x0")
+        faces = np.array([[46, 47, 48]])
+    s.finalize(0.9)
+    s.v[s.free_dofs()] = 1e-3 * np.random.default_rng(0).standard_normal(s.free_dofs().size)
+    side = StructureSide(s, faces)
+    sdt = s.stable_dt()
+    rng = np.random.default_rng(2)
+    F = np.zeros((len(side.nodes), 3))
+    counts = []
+    for _ in range(8000):
+        side.solve(sdt * (1.0 + 0.02 * rng.uniform(-1.0, 1.0)), F)
+        counts.append(side.substeps)
+    flips = int(np.sum(np.diff(counts) != 0))
+    assert flips <= len(counts) // 100
+    assert np.abs(s.x - s.X0).max() < 1e-4
