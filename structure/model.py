@@ -487,10 +487,39 @@ class Structure:
         for bag in self.airbags:
             bag.start(self._x3())
         self._omega_e = np.concatenate([g.omega_max() for g in self.groups]) if self.groups else np.zeros(0)
+        self._bodies_on_elements()
         self._stable = None
         self.finalized = True
         self._first = True
         return self
+
+    def _bodies_on_elements(self) -> None:
+        """Raise the frequency bound of the elements that end on a rigid body lighter than
+        their own lumped mass there. The element bound assumes each node at least as heavy
+        as the element's share; a body node moves as the body does, with the translational
+        mass 1 / (1/m + r^2 / I_min) at its distance r from the CG and the rotary mass I_min,
+        and where that is a fraction 1/q of the elements' nodal mass the element's
+        frequencies grow by at most sqrt(q). (A 0.01 kg body at the tip of a beam whose
+        node carries 0.157 kg went unstable at the stable step, found by a review helper.)"""
+        if not self.rigid_bodies or not self.groups:
+            return
+        ndn, d = self.ndn, self.dim
+        mn = self.m_nodal.reshape(-1, ndn)
+        q = np.ones(self.n_nodes)
+        for b in self.rigid_bodies:
+            I = float(np.min(np.atleast_1d(b.Ib)))
+            r2 = (b.r0 ** 2).sum(axis=1)
+            mt = 1.0 / (1.0 / b.mass + r2 / I)
+            qt = mn[b.nodes, 0] / mt
+            qr = mn[b.nodes, d:].max(axis=1) / I if ndn > d else np.zeros(len(b.nodes))
+            q[b.nodes] = np.maximum(q[b.nodes], np.maximum(qt, qr))
+        if not (q > 1.0).any():
+            return
+        k = 0
+        for g in self.groups:
+            ne = g.conn.shape[0]
+            self._omega_e[k:k + ne] *= np.sqrt(q[g.conn].max(axis=1))
+            k += ne
 
     @staticmethod
     def _vector(owner: str, name: str, value, n: int) -> np.ndarray:

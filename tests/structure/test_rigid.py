@@ -250,3 +250,31 @@ def test_rigid_body_fall_with_a_changing_step_is_exact():
     assert abs(b.x[1] / (-0.5 * g * s.t ** 2) - 1.0) < 1e-12
     assert abs(b.angle / s.t - 1.0) < 1e-12
     assert abs(s.energy.last[5]) < 1e-4 * s.energy.last[1]
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_a_light_body_on_an_element_node_lowers_the_stable_step(dim):
+    """A rigid body lighter than the element's lumped mass at its node (0.01 kg and 1e-8 kg m^2
+    on a steel cantilever tip whose node carries 0.157 kg and 4.0e-5 kg m^2): run at the
+    reported stable step it went unstable within 123 (2D) / 8 (3D) steps; the bound now
+    counts the body's masses (sqrt(4.0e-5 / 1e-8) = 63 x shorter) and stays bounded. A body
+    heavier than the node leaves the step as it was."""
+    sec = BeamSection.rectangle(Material(E=210e9, nu=0.3, rho=7850.0), 0.02, 0.02)
+
+    def tip(mass, inertia):
+        s = Structure(StructureMesh.line(10, 1.0, dim=dim))
+        s.add_beams(sec)
+        s.fix("start")
+        if mass is not None:
+            s.add_rigid_body([], mass=mass, inertia=inertia if dim == 2 else [inertia] * 3, ref_node=10,
+                             name="tip")
+        s.finalize(0.9)
+        return s
+    bare = tip(None, None).stable_dt()
+    assert tip(1.0, 1e-3).stable_dt() == bare
+    s = tip(0.01, 1e-8)
+    assert s.stable_dt() < bare / 50
+    s.v.reshape(-1, s.ndn)[5, 1] = 0.01
+    for _ in range(20000):
+        s.advance()
+    assert np.abs(s.x - s.X0).max() < 1e-4
