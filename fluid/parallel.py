@@ -409,6 +409,9 @@ class ParallelSolver(FluidSolver):
     def momentum(self) -> np.ndarray:
         return np.asarray(self._reduce(super().momentum(), self._MPI.SUM))
 
+    def fluid_volume(self) -> float:
+        return float(self._reduce(super().fluid_volume(), self._MPI.SUM))
+
     def mass(self) -> float:
         """Total mass of the fluid rows [kg] (per metre in 2D)."""
         P = self.P

@@ -534,6 +534,14 @@ class FluidSolver:
         n = P.n_local
         return (P.m[:n, None] * P.v[:n]).sum(axis=0)
 
+    def fluid_volume(self) -> float:
+        """Volume of the fluid rows, sum of m / rho [m^3; m^2, per metre, in 2D]: the mass of a
+        row never changes, so this is what the density's drift changes."""
+        P = self.P
+        n = P.n_local
+        f = P.kind[:n] == Kind.FLUID
+        return float(np.sum(P.m[:n][f] / P.rho[:n][f]))
+
     @property
     def n_particles(self) -> int:
         return self.P.n_local

@@ -107,10 +107,19 @@ Metrics (summary.json), over t in [T_ramp + T, t_end] (periods 3 to 10 by defaul
   between its mean positions over the first and the last Lagrangian period of the window;
   per tracer ``drift_err_tr{i}``;
 * ``mass_error_rel``: change of the mean water level (all gauges, over one period) from the
-  first period of the run to the last, over the depth d (= relative change of water volume;
-  periodic, so no particle is ever lost);
+  first period of the run to the last, over the depth d. The gauges read the level where the
+  fill is 1/2, and the fill inside a column whose particles lose their lattice falls below 1:
+  the level then rises while the volume does not (stokes-73.5, dx 0.5, 10 periods: 0.0148,
+  while the volume changed by -0.099 %; found by a review helper, 2026-12-25);
+* ``volume_error_rel``: |V(t_end) / V(0) - 1|, V = sum of m / rho over the fluid rows (gauges.csv
+  column ``volume``): the mass of a row never changes (periodic: none is lost), so this is
+  the weakly compressible fluid's loss or gain of water;
 * ``p_deep_error_rel``: RMS(p_gauge - p_theory)/(rho g a e^{k y_g}) at the deep gauge, p_theory
-  the EOS-consistent hydrostatic pressure plus the second-order dynamic pressure;
+  the EOS-consistent hydrostatic pressure plus the second-order dynamic pressure of water of
+  density rho (incompressible theory): the weakly compressible column is rho_b / rho =
+  1.0176 times denser at the gauge (c0 of the scene), and its dynamic pressure scales with
+  rho_b, which alone gives 0.0126 (dx 0.5, review helper, 2026-12-25): the model's
+  compressibility is part of this error;
 * ``free_wave_rel``, ``counter_wave_rel``: amplitude of the free wave of wave number k that
   travels with the forced one / the other way, over the forced wave's (what a ramp or a start
   leaves; :func:`free_waves`); NaN when the window is shorter than the beat 2 pi/(sigma - sigma_d)
@@ -426,6 +435,8 @@ class StokesScene(Scene):
         last = t >= t[-1] - T
         out["mass_error_rel"] = abs(np.nanmean(lev[last]) - np.nanmean(lev[first])) / d \
             if len(t) and t[-1] - t[0] >= 2 * T else nan
+        vol = np.asarray(gz["volume"]) if "volume" in gz else np.zeros(0)
+        out["volume_error_rel"] = abs(vol[-1] / vol[0] - 1.0) if len(vol) > 1 else nan
         # deep pressure gauge
         fc = model.fluid_cfg
         yg = -0.5 * d
@@ -608,6 +619,7 @@ class StokesModel(FluidModel):
 
     def sample(self):
         out = super().sample()
+        out.setdefault("gauges.csv", {})["volume"] = self.solver.fluid_volume()
         out["tracers.csv"] = tracer_record(self.solver.P, self.tracer_gids, self.up)
         return out
 

@@ -131,7 +131,8 @@ def test_short_coarse_wave_keeps_its_height(tmp_path):
     """stokes-73.5 at H/dx = 5.3 (dx = 0.75 m, 1078 particles) from the developed start, two
     periods. Measured (this code): height 1.6 %, period 0.6 %, crest 2.5 %, trough 1.1 %,
     w against the second-order Lagrangian w 2.8 % and against the Eulerian w at the tracer
-    3.1 %, deep pressure 9.6 %, mean level change 0.4 % of the depth; the bounds are about
+    3.1 %, deep pressure 9.6 %, mean level change 0.4 % of the depth, volume change 0.08 %
+    (sum of m / rho: the gauges' level rises more than the water does); the bounds are about
     three times these. Two periods are too short for the drift (NaN: no two full Lagrangian
     periods in the window) and for the decay (a slope through 6 noisy heights). Longer runs at
     finer spacing belong to `python -m cases report stokes-73.5`."""
@@ -142,11 +143,13 @@ def test_short_coarse_wave_keeps_its_height(tmp_path):
     assert s["status"] == "completed"
     bounds = {"height_error_rel": 0.05, "period_error_rel": 0.02, "crest_error_rel": 0.075,
               "trough_error_rel": 0.04, "w_tracer_rms_rel": 0.09, "w_tracer_rms_euler_rel": 0.1,
-              "p_deep_error_rel": 0.3, "mass_error_rel": 0.0125}
+              "p_deep_error_rel": 0.3, "mass_error_rel": 0.0125, "volume_error_rel": 0.0025}
     for name, bound in bounds.items():
         assert m[name] < bound, (name, m[name])
     for name in ("height_decay_rel", "drift_error_rel"):
         assert name in m
+    vol = np.genfromtxt(tmp_path / "gauges.csv", delimiter=",", names=True)["volume"]
+    assert m["volume_error_rel"] == abs(vol[-1] / vol[0] - 1.0) > 0.0
     assert m["level_lost_fraction"] == 0.0  # every gauge saw the surface all the time
     assert np.isnan(m["height_decay_rel"])  # two periods: a slope through the beat, not a decay
     assert (tmp_path / "tracers.csv").exists() and (tmp_path / "gauges.csv").exists()
