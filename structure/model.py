@@ -626,7 +626,13 @@ class Structure:
         """f_int at the current configuration (also sets each group's energy)."""
         self.f_int[:] = 0.0
         for g in self.groups:
-            g.forces(self.x, self.th, self.R, self.f_int)
+            try:
+                g.forces(self.x, self.th, self.R, self.f_int)
+            except ZeroDivisionError:  # numba's division check: an element of zero length or area
+                raise StabilityError(
+                    f"structure '{self.name}': an element of group '{g.name}' collapsed to zero length "
+                    f"or area at step {self.steps}, t = {self.t:.6g} s (unstable, or its nodes driven "
+                    f"onto each other); allowed: elements of nonzero size") from None
         return self.f_int
 
     def _external(self, t: float):
