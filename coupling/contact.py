@@ -357,8 +357,10 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
     [3] sum of |F| [N]. Returns nothing; w2 = omega_c^2, zeta_w = 2 zeta omega_c.
     prev[f] / nxt[f]: the face ending at faces[f, 0] / starting at faces[f, 1] (-1: free end);
     vertex contacts (module docstring) add to stats[0] and stats[3] in _vertex_2d.
-    k_nodes (n_nodes, 9): adds each active spring's stiffness m_i omega_c^2 u u^T to its nodes
-    with the weights of q (the lumped contact stiffness the sub-cycled structure uses).
+    k_nodes (n_nodes, 12): adds each active spring's stiffness m_i omega_c^2 u u^T to its nodes
+    with the weights of q (columns 0-8; the lumped contact stiffness the sub-cycled structure
+    uses) and m_i omega_c^2 u (u.v_i) (columns 9-11: the rate at which the particle's motion
+    changes the force).
     end_e: half-thickness of a flat free end (_vertex_2d; 0: round ends)."""
     ncont = 0
     dmax = 0.0
@@ -418,8 +420,9 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             Fy = F * uy
             _react_2d(f_nodes, xn, a, b, s, x[i, 0], x[i, 1], Fx, Fy, nx, ny, L)
             kk = m[i] * w2
-            _add_k2(k_nodes, a, (1.0 - s) * kk, ux, uy)
-            _add_k2(k_nodes, b, s * kk, ux, uy)
+            vu = v[i, 0] * ux + v[i, 1] * uy
+            _add_k2(k_nodes, a, (1.0 - s) * kk, ux, uy, vu)
+            _add_k2(k_nodes, b, s * kk, ux, uy, vu)
             ncont += 1
             fsum += abs(F)
             if delta / hc > dmax:
@@ -430,12 +433,15 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
     stats[3] += fsum
 
 @njit(cache=True)
-def _add_k2(k_nodes, a, k, ux, uy):
-    """k_nodes[a] += k u u^T (2D entries of the row-major 3 x 3 tensor)."""
+def _add_k2(k_nodes, a, k, ux, uy, vu):
+    """k_nodes[a, :9] += k u u^T (2D entries of the row-major 3 x 3 tensor) and
+    k_nodes[a, 9:] += k (u.v_i) u, vu = u.v_i (the particle's velocity along u)."""
     k_nodes[a, 0] += k * ux * ux
     k_nodes[a, 1] += k * ux * uy
     k_nodes[a, 3] += k * uy * ux
     k_nodes[a, 4] += k * uy * uy
+    k_nodes[a, 9] += k * vu * ux
+    k_nodes[a, 10] += k * vu * uy
 
 
 @njit(cache=True)
@@ -514,7 +520,7 @@ def _vertex_2d(i, f, a, nx, ny, x, v, m, xn, vn, faces, prev, two_sided, hc, w2,
         f_nodes[a, 1] += c * ny
         f_nodes[o, 0] -= c * nx
         f_nodes[o, 1] -= c * ny
-    _add_k2(k_nodes, a, m[i] * w2, ux, uy)
+    _add_k2(k_nodes, a, m[i] * w2, ux, uy, v[i, 0] * ux + v[i, 1] * uy)
     stats[0] += 1
     stats[3] += abs(F)
     if (hce - r) / hce > stats[1]:
@@ -659,12 +665,17 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
                 f_nodes[ib, k] -= wb * F * uk
                 f_nodes[ic, k] -= wc * F * uk
             kk = m[i] * w2
+            vu = v[i, 0] * cu[j, 0] + v[i, 1] * cu[j, 1] + v[i, 2] * cu[j, 2]
             for k in range(3):
                 for l in range(3):
                     ukl = kk * cu[j, k] * cu[j, l]
                     k_nodes[ia, 3 * k + l] += wa * ukl
                     k_nodes[ib, 3 * k + l] += wb * ukl
                     k_nodes[ic, 3 * k + l] += wc * ukl
+                hk = kk * vu * cu[j, k]
+                k_nodes[ia, 9 + k] += wa * hk
+                k_nodes[ib, 9 + k] += wb * hk
+                k_nodes[ic, 9 + k] += wc * hk
             ncont += 1
             fsum += abs(F)
             if delta / hc > dmax:
@@ -721,6 +732,10 @@ def tied_2d(x, v, m, row_of_gid, r0, r1, tie_gid, tie_face, tie_s, tie_d, xn, vn
         k_nodes[a, 4] += (1.0 - s) * kk
         k_nodes[b, 0] += s * kk
         k_nodes[b, 4] += s * kk
+        k_nodes[a, 9] += (1.0 - s) * kk * v[i, 0]
+        k_nodes[a, 10] += (1.0 - s) * kk * v[i, 1]
+        k_nodes[b, 9] += s * kk * v[i, 0]
+        k_nodes[b, 10] += s * kk * v[i, 1]
 
 
 @njit(cache=True)
@@ -1043,13 +1058,14 @@ class Contact:
         and velocities; dt_cross > 0 (the step just taken) also counts crossings of the last drift (2D) and adds
         the virtual points' continuity increment of the kernel completion; check: stop
         (StabilityError) when a particle is 90 % of the way through the contact layer;
-        k_nodes (n_nodes, 9), if given: the lumped contact stiffness of each node (added;
-        sum over its active springs of w m_i omega_c^2 u u^T, row-major 3 x 3) [N/m]."""
+        k_nodes (n_nodes, 12), if given: the lumped contact stiffness of each node (added;
+        sum over its active springs of w m_i omega_c^2 u u^T, row-major 3 x 3) [N/m], then
+        the sum of w m_i omega_c^2 u (u.v_i) [N/s] (coupling/coupled.py)."""
         n = P.n_local
         r0, r1 = (0, n) if rows is None else rows
         if k_nodes is None:
             if getattr(self, "_k_scratch", None) is None or self._k_scratch.shape[0] != xn3.shape[0]:
-                self._k_scratch = np.zeros((xn3.shape[0], 9))
+                self._k_scratch = np.zeros((xn3.shape[0], 12))
             k_nodes = self._k_scratch
         self.grid.build(xn3, self.dim)
         g = self.grid

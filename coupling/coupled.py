@@ -9,9 +9,15 @@ One coupling window [t^n, t^n+1] (structure first, conventional serial staggered
    interface positions x^{n+1} and the secant velocities (x^{n+1} - x^n) / dt, i.e. the
    interface moves linearly in time over the window (the fluid samples that motion at
    t^{n+1}, where its forces are evaluated). Within the window the nodal contact force is
-   F_a(x) = F_a^n - K_a^n (x_a - x_a^n) (zero where it would reverse, F_a(x) . F_a^n < 0):
-   K_a^n (the fluid's "Stiffness") is the lumped stiffness of node a's contact springs,
-   sum of w m_i omega_c^2 u u^T, with the particles held where they were at t^n. Holding
+   F_a(x, tau) = F_a^n - K_a^n (x_a - x_a^n) + H_a^n tau (zero where it would reverse,
+   F_a . F_a^n < 0), tau the time since t^n: K_a^n (the fluid's "Stiffness") is the lumped
+   stiffness of node a's contact springs, sum of w m_i omega_c^2 u u^T, and H_a^n = sum of
+   w m_i omega_c^2 u (u . v_i) the rate at which its particles, moving on at their
+   velocities v_i, change the force: the springs' far ends move with the particles. (With
+   the far ends held where the particles were at t^n, a node that moved with its water lost
+   the force the water still pushed with: a blob on a free beam lost a third of the impulse
+   it gave, the dam-break gate's tip moved 0.6 x as far, the falling ring received 1.8 x the
+   fluid's impulse; tests/coupling/test_coupled.py.) Holding
    F^n fixed instead (impulse sub-cycling) is unstable for a light structure (a membrane
    of 1/100 the water's density: its nodes, 1/250 of a particle's mass, ring on the contact
    springs between the fluid's force updates; tests/cases/test_coupled_scenes.py). The
@@ -27,15 +33,13 @@ With k = 1 the particles and the nodes are at the same time level when the force
 evaluated, and both kick their velocities with the same force impulse: the scheme is the
 leap-frog / central-difference scheme of one explicit code (as in the paper's FE code).
 
-Open: with k > 1 the linearised force is not the F^n the fluid's particles were kicked with
-(the springs are anchored where the particles were at t^n, while they move on), so the
-structure receives another impulse than the fluid gives, an error of first order in the
-fluid step: a blob on a free beam lost a third of the impulse it gave
-(tests/coupling/test_coupled.py, strict xfail), the falling ring of cylinder-drop received
-1.8 x the fluid's impulse, the dam-break gate's tip moved 0.6 x as far. The scenes whose
-structure moves freely (cylinder-drop, dam-break-gate) therefore default to subcycle=False;
-a light structure that needs the linearisation for its stability (plate-hydrostatic's
-membrane test) keeps it.
+Open: with k > 1 the force the structure integrates over the window is still not exactly
+the F^n the fluid's particles were kicked with (the particles' own change of speed within the
+window, and the face moving under them, are not in it): the blob on a free beam loses 1.5 %
+of the impulse it gave at the scene's step, 0.1 % at a quarter of it (strict xfail in
+tests/coupling/test_coupled.py); the falling ring of cylinder-drop receives 1.04 x the
+fluid's impulse in its first 10 ms. ``subcycle=False`` (every structure step a coupled step)
+exchanges the same impulse exactly.
 """
 from __future__ import annotations
 
@@ -173,7 +177,7 @@ class StructureSide:
         w2 = (2.0 * s.safety / sdt) ** 2 if math.isfinite(sdt) else 0.0
         if K is not None and K.size:
             d = s.dim
-            Kd = K.reshape(-1, 3, 3)[:, :d, :d]
+            Kd = K[:, :9].reshape(-1, 3, 3)[:, :d, :d]
             lam = np.linalg.eigvalsh(0.5 * (Kd + Kd.transpose(0, 2, 1)))[:, -1]
             ok = np.isfinite(self.mass) & (lam > 0)
             if ok.any():
@@ -214,12 +218,13 @@ class StructureSide:
         else:
             self.fewer = 0
         h = dt / k
-        Kd = K.reshape(-1, 3, 3)[:, :d, :d] if K is not None else None
+        Kd = K[:, :9].reshape(-1, 3, 3)[:, :d, :d] if K is not None else None
+        Hd = K[:, 9:12][:, :d] if K is not None else None
         live = None if Kd is None else np.abs(Kd).reshape(len(Kd), -1).max(axis=1) > 0
         for j in range(k):
             if j > 0 and live is not None and live.any():
                 du = s.x[self.nodes[live]] - x0[live]
-                fl = F[live] - np.einsum("aij,aj->ai", Kd[live], du)
+                fl = F[live] - np.einsum("aij,aj->ai", Kd[live], du) + (j * h) * Hd[live]
                 fl[np.einsum("ai,ai->a", fl, F[live]) < 0.0] = 0.0   # no reversal (no adhesion)
                 f[self.nodes[live]] = fl
                 s.set_external_forces(f)
@@ -253,9 +258,9 @@ class FluidSide:
         self.xn = np.ascontiguousarray(x0, dtype=float).copy()
         self.vn = np.ascontiguousarray(v0, dtype=float).copy()
         self.f_part = np.zeros((n_if, 3))
-        self.k_part = np.zeros((n_if, 9))
+        self.k_part = np.zeros((n_if, 12))
         self.f_nodes = np.zeros((n_if, 3))
-        self.k_nodes = np.zeros((n_if, 9))
+        self.k_nodes = np.zeros((n_if, 12))
         self.a_c = np.zeros((solver.P.capacity, 3))
         self.wall_contact = 0.0
         self._crossings_local = 0
@@ -315,13 +320,13 @@ class FluidSide:
                 f"(now {C.cfg.speed!r} m/s) or 'omega' (now {C.omega:.4g} 1/s)")
 
     def set_totals(self, total: np.ndarray | None) -> None:
-        """Nodal totals (n_if, 12) of the exchange: Force and Stiffness summed over the ranks."""
+        """Nodal totals (n_if, 15) of the exchange: Force and Stiffness summed over the ranks."""
         if total is None:
             self.f_nodes[:] = self.f_part
             self.k_nodes[:] = self.k_part
         else:
             self.f_nodes[:] = total[:, :3]
-            self.k_nodes[:] = total[:, 3:12]
+            self.k_nodes[:] = total[:, 3:15]
 
     def limit(self) -> float:
         """This side's proposal: the fluid's dt and the contact bound (no per-step arrays)."""
@@ -548,6 +553,10 @@ class Coupled:
             cur, a = getattr(obj, name, None), np.asarray(st[key])
             if isinstance(cur, np.ndarray) and cur.shape == a.shape:
                 cur[...] = a
+            elif isinstance(cur, np.ndarray) and cur.ndim == a.ndim and cur.ndim > 0:
+                # an older layout (the contact message grew from 12 to 15 columns, 2026-12-25)
+                raise ValueError(f"coupling state {key!r} has shape {a.shape}, this code's {cur.shape}: "
+                                 f"a restart file of an older version")
             elif a.dtype == np.bool_:
                 setattr(obj, name, bool(a))
             elif np.issubdtype(a.dtype, np.integer):

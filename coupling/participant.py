@@ -17,8 +17,10 @@ Data on the interface mesh (one vertex per interface node, ids 0..n-1): the stru
 "Position", "Velocity" (n, 3) at the end of its window (explicit staggered, structure first);
 the fluid writes "Force" (n, 3) [N], its part of the nodal contact forces (conservative
 mapping: the nodal forces are the exact reactions of the particle forces), and "Stiffness"
-(n, 9) [N/m], the lumped contact stiffness of each node (row-major 3 x 3; the sub-cycled
-structure updates the contact force with it between fluid steps); both travel in one message. A read returns
+(n, 12): the lumped contact stiffness K of each node [N/m] (row-major 3 x 3) and the rate
+H = sum k u u.v_i [N/s] at which its particles' motion changes the contact force (the
+sub-cycled structure updates the contact force with both between fluid steps); both travel
+in one message. A read returns
 the partner's latest write: the exchange happens in the writer's ``advance`` and the
 reader's first ``read_data`` of the window. The fluid's ``advance`` returns the total
 (all fluid ranks' parts summed) of what the fluid wrote.
@@ -41,9 +43,9 @@ class Participant:
         self.n = int(n_vertices)
         # motion message: positions, velocities (n, 3) each, packed; row n: failure flag
         self._motion = np.zeros((2, self.n + 1, 3))
-        # force message: Force (n, 3) and Stiffness (n, 9), packed; row n: failure flag
-        self._force = np.zeros((self.n + 1, 12))
-        self._force_in = np.zeros((self.n + 1, 12))
+        # force message: Force (n, 3) and Stiffness (n, 12), packed; row n: failure flag
+        self._force = np.zeros((self.n + 1, 15))
+        self._force_in = np.zeros((self.n + 1, 15))
         self._fresh_motion = False
         self._fresh_force = False
         self.mass = None
@@ -96,7 +98,7 @@ class Participant:
         elif name == "Force" and self.name == "Fluid":
             self._force[:self.n, :v.shape[1]] = v
         elif name == "Stiffness" and self.name == "Fluid":
-            self._force[:self.n, 3:12] = v.reshape(self.n, 9)
+            self._force[:self.n, 3:15] = v.reshape(self.n, 12)
         else:
             raise ValueError(f"participant {self.name} cannot write {name!r}")
 
@@ -110,13 +112,13 @@ class Participant:
                 self._force_in = self.tr.forces(self._force_in, sender=False)
                 self._fresh_force = True
             f = self._force_in[:self.n]
-            return f[:, :3] if name == "Force" else f[:, 3:12]
+            return f[:, :3] if name == "Force" else f[:, 3:15]
         if name == "Mass":
             return self.mass
         raise ValueError(f"participant {self.name} cannot read {name!r}")
 
     def advance(self, dt: float):
-        """End of the window: send what this side wrote. Fluid: returns the total (n, 12)
+        """End of the window: send what this side wrote. Fluid: returns the total (n, 15)
         over the fluid ranks of Force and Stiffness (None for the structure)."""
         self.windows += 1
         if self.name == "Structure":

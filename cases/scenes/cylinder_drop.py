@@ -17,11 +17,13 @@ dx / 2 + wall / 2 (the fluid sees the outer surface of the wall); contact 'speed
 
 Variants:
 - ``cylinder-drop``: the elastic ring (plane-strain beams, rotary inertia scaled by 16,
-  structure/__init__.py) falling freely under gravity from V, every ring step a coupled step
-  (``subcycle`` false, the default since 2026-12-25: sub-cycled, the linearised contact force
-  of coupling/coupled.py gave the ring 37.8 N s/m in the first 10 ms at dx = 16.4 mm while
-  the fluid gave 20.7, and the ring moved up at 0.38 m/s; coupled at every step 31.7 and 31.7,
-  the ring moving down at 0.42 m/s, 3,797 steps instead of 1,208). Outputs (paper):
+  structure/__init__.py) falling freely under gravity from V, sub-cycled (``subcycle``; the
+  linearised contact force of coupling/coupled.py, whose springs' far ends were held where the
+  particles were at the window's start until 2026-12-25, gave the ring 37.8 N s/m in the first
+  10 ms at dx = 16.4 mm while the fluid gave 20.7, and the ring moved up at 0.38 m/s; with the
+  far ends moving with the particles 32.1 against 30.9, the ring moving down at 0.36 m/s;
+  coupled at every step 31.7 against 31.7, down at 0.42 m/s, 3,797 steps instead of 1,208).
+  Outputs (paper):
   the change of the vertical diameter d_vertical(t) (top node minus bottom node) and the
   outer-fibre stress of the bottom element stress_bottom(t). No reference number is
   available for them (the paper gives figures only); metrics report their extremes.
@@ -92,10 +94,9 @@ class CylinderDrop(Scene):
         Param("V", 0.0, "entry speed [m/s]; 0: sqrt(2 g drop_height)", lo=0.0),
         Param("W", 0.75, "tank width [m]", lo=0.05, hi=1e4),
         Param("H", 0.4, "water depth [m]", lo=0.02, hi=1e4),
-        Param("subcycle", False, "sub-cycle the ring within each fluid step, with the linearised contact force "
-              "(the ring then receives another impulse than the fluid gives: 37.8 against 20.7 N s/m in "
-              "the first 10 ms at dx = 16.4 mm, benchmarks/coupled); false: every ring step is a "
-              "coupled step (the same impulses; about 4 x the steps)"),
+        Param("subcycle", True, "sub-cycle the ring within each fluid step with the linearised contact force "
+              "(coupling/coupled.py: 32.1 N s/m received against 30.9 given in the first 10 ms at dx = "
+              "16.4 mm); false: every ring step is a coupled step (the same impulses; about 3 x the steps)"),
         Param("t_end", 0.02, "simulated end time [s]", lo=0.0),
         Param("output_dt", 0.002, "interval of ParaView frames [s]", lo=0.0),
         Param("sample_dt", 2e-5, "interval of samples [s]", lo=0.0),
@@ -158,7 +159,7 @@ class CylinderDrop(Scene):
             vv[:, 1] = -V
         hc = 0.5 * dx + 0.5 * cfg["wall"]
         coupled = Coupled(solver, s, "outer", transport=make_transport(),
-                          subcycle=bool(cfg.get("subcycle", True)),
+                          subcycle=bool(cfg.get("subcycle", True)),  # the rigid variant: no param
                           contact=ContactConfig(thickness=hc, speed=V))
         bottom = int(np.searchsorted(coupled.nodes, 0))
         top = int(np.searchsorted(coupled.nodes, int(mesh.node_sets["top"][0])))

@@ -20,15 +20,16 @@ Output: gate_tip.csv (t, dx, dy): displacement of the free end (dx positive down
 Reference (for comparison only; no number is asserted): Antoci et al. 2007 (Comput. Struct.
 85) measured a horizontal tip displacement peaking near 0.04-0.045 m around t = 0.2 s.
 Metrics: tip_dx_max, t_tip_dx_max, tip_dy_min, crossings, coupling_share, substeps.
-Coupling (``subcycle``, default false since 2026-12-25): every gate step is a coupled step,
-so the gate receives exactly the impulse the fluid gives. Sub-cycled, the linearised contact
-force of coupling/coupled.py gives the gate less than that (tests/coupling/test_coupled.py):
-at dx = 5 mm the tip's dx at t = 0.1 s is 0.0248 m sub-cycled, 0.0403 m coupled at every step
-(0.0412 m with the force held); over 0.4 s the tip's largest dx is 0.0347 m at t = 0.35 s
-sub-cycled (2,606 steps, 2.5 s wall) and 0.0407 m at t = 0.114 s coupled at every step (34,938
-steps, 10 s wall); at dx = 2.5 mm coupled at every step 0.0384 m at t = 0.105 s (131,154
-steps, 112 s wall on a shared core), against the experiment's 0.04-0.045 m near t = 0.2 s
-(the peak comes earlier here: open). The paragraphs below were measured sub-cycled.
+Coupling (2026-12-25): sub-cycled, the linearised contact force of coupling/coupled.py had
+its springs' far ends held where the particles were at the window's start, and the gate, which
+moves with its water, received too little impulse: at dx = 5 mm the tip's largest dx was
+0.0347 m at t = 0.35 s. With the far ends moving with the particles it is 0.0411 m at t =
+0.114 s (2,606 steps, 2.9 s wall), coupled at every step (``--set subcycle=false``, the
+impulses exchanged exactly) 0.0407 m at t = 0.114 s (34,938 steps, 10 s wall); at dx = 2.5 mm
+sub-cycled 0.0388 m at t = 0.102 s (4,903 steps, 18 s wall), coupled at every step 0.0384 m
+at t = 0.105 s (131,154 steps, 112 s wall on a shared core).
+The experiment: 0.04-0.045 m near t = 0.2 s (the peak comes earlier here: open). The
+paragraphs below were measured with the old linearisation.
 Stability: the gate's nodes (0.014 kg at dx = 2.5 mm) are lighter than two particles and the
 gate sub-cycles ~30 steps per fluid step; with the contact force held over the fluid step
 (impulse sub-cycling) the gate flapped (tip dx jumping +-2 mm between 2 ms samples) and a
@@ -74,9 +75,9 @@ class DamBreakGate(Scene):
               "false: plane stress E t^3 / 12 (19 % softer at nu = 0.4)"),
         Param("flat_end", True, "the gate's free end is cut square at its end node (contact thickness "
               "dx / 2 along the gate beyond it); false: a round end of radius dx / 2 + t / 2"),
-        Param("subcycle", False, "sub-cycle the gate within each fluid step, with the linearised contact "
-              "force (faster; the gate then receives less impulse than the fluid gives: tip dx 0.025 "
-              "against 0.040 m at t = 0.1 s, dx = 5 mm); false: every gate step is a coupled step"),
+        Param("subcycle", True, "sub-cycle the gate within each fluid step with the linearised contact force "
+              "(coupling/coupled.py); false: every gate step is a coupled step (the impulses exchanged "
+              "exactly, about 13 x the steps: tip dx max 0.0407 against 0.0411 m at dx = 5 mm)"),
         Param("t_end", 0.4, "simulated end time [s]", lo=0.0),
         Param("output_dt", 0.02, "interval of ParaView frames [s]", lo=0.0),
         Param("sample_dt", 0.002, "interval of samples [s]", lo=0.0),

@@ -39,7 +39,7 @@ def contact_check(c):
     m = Q.n_local
     ac_ser = np.zeros((m, 3))
     f_ser = np.zeros_like(F.f_part)
-    C.compute(Q, F.xn, F.vn, ac_ser, f_ser, (0, m), 0.0, check=False, k_nodes=np.zeros((len(F.xn), 9)))
+    C.compute(Q, F.xn, F.vn, ac_ser, f_ser, (0, m), 0.0, check=False, k_nodes=np.zeros((len(F.xn), 12)))
     qo = np.argsort(Q.gid[:m])
     halo = getattr(getattr(S, "search", None), "halo", None)
     return dict(c_gid=gid[order], c_ac=ac[order], c_ac_serial=ac_ser[qo], c_gid_serial=Q.gid[:m][qo],

@@ -266,7 +266,10 @@ def test_convex_corner_and_free_end_hold_particles(two_sided):
 def test_node_stiffness_is_the_tangent_of_the_node_forces(dim):
     """k_nodes (the lumped contact stiffness the sub-cycled structure uses) is the exact
     derivative of the nodal reactions when a face translates along its normal: moving every
-    node by e n changes f_nodes by -K e n (to round-off; the springs are linear)."""
+    node by e n changes f_nodes by -K e n (to round-off; the springs are linear); and its
+    columns 9-11, H = sum k u (u.v_i), the derivative when every particle moves on by e v_i:
+    f_nodes changes by +H e (node by node for motion along the normal; summed over the nodes
+    for any motion: a tangential one also shifts the particle's split between the nodes)."""
     rng = np.random.default_rng(3)
     hc = 0.01
     if dim == 2:
@@ -280,14 +283,20 @@ def test_node_stiffness_is_the_tangent_of_the_node_forces(dim):
         u = rng.uniform(0.05, 0.45, (20, 2))
         x = np.column_stack([u, rng.uniform(0.002, 0.008, 20)])
         nrm = np.array([0.0, 0.0, 1.0])
-    P = particles(x, m=0.3)
+    v = np.zeros((20, 3))
+    v[:, :dim] = rng.normal(0.0, 1.0, (20, dim))
+    vn = rng.normal(0.0, 1.0, (20, 1)) * nrm          # along the normal only
+    P = particles(x, v=v, m=0.3)
     c = Contact(faces, dim, 2 * hc, 2.6 * hc, 10.0, ContactConfig(thickness=hc))
     nn = len(xn)
 
-    def forces(shift):
+    def forces(shift, moved=0.0):
         a = np.zeros((20, 3))
         fn = np.zeros((nn, 3))
-        K = np.zeros((nn, 9))
+        K = np.zeros((nn, 12))
+        P.x[:20] = 0.0
+        P.x[:20, :dim] = x
+        P.x[:20] += moved * v
         c.compute(P, xn + shift * nrm, np.zeros((nn, 3)), a, fn, check=False, k_nodes=K)
         return fn, K
     f0, K = forces(0.0)
@@ -295,11 +304,22 @@ def test_node_stiffness_is_the_tangent_of_the_node_forces(dim):
     f1, _ = forces(e)
     assert c.stats[0] == 20
     dF = f1 - f0
-    pred = -np.einsum("aij,j->ai", K.reshape(nn, 3, 3), e * nrm)
+    pred = -np.einsum("aij,j->ai", K[:, :9].reshape(nn, 3, 3), e * nrm)
     assert np.abs(dF - pred).max() <= 1e-9 * np.abs(f0).max()
     assert np.abs(pred).max() > 1e-3 * np.abs(f0).max()
     # total stiffness = sum of the springs m omega_c^2 along n n
-    assert K.reshape(nn, 3, 3).sum(axis=0) @ nrm == pytest.approx(20 * 0.3 * c.w2 * nrm, rel=1e-12)
+    assert K[:, :9].reshape(nn, 3, 3).sum(axis=0) @ nrm == pytest.approx(20 * 0.3 * c.w2 * nrm, rel=1e-12)
+    # the particles moving on (every one in contact before and after: e |v| << the gaps' margin)
+    f2, _ = forces(0.0, moved=e)
+    assert c.stats[0] == 20
+    assert np.abs((f2 - f0).sum(axis=0) - e * K[:, 9:12].sum(axis=0)).max() <= 1e-9 * np.abs(f0).max()
+    assert np.abs(e * K[:, 9:12]).max() > 1e-4 * np.abs(f0).max()
+    P.v[:20] = vn
+    f0, K = forces(0.0)
+    v = vn
+    f2, _ = forces(0.0, moved=e)
+    assert np.abs((f2 - f0) - e * K[:, 9:12]).max() <= 1e-9 * np.abs(f0).max()
+    assert np.abs(e * K[:, 9:12]).max() > 1e-4 * np.abs(f0).max()
 
 
 def test_flat_free_end_of_a_thick_plate():

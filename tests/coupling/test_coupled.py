@@ -1,5 +1,6 @@
 """Coupled driver tests: conservation at the interface, sub-cycling convergence, the
 in-memory and MPI transports giving the same trajectories, the participant call order."""
+import math
 import os
 import subprocess
 import sys
@@ -42,12 +43,18 @@ def mid_deflection_at(T, **over):
 
 
 def test_subcycling_converges_to_no_subcycling():
-    """w_mid(T) with k structure steps per coupled step tends to the k = 1 result."""
+    """w_mid(T) with k structure steps per coupled step tends to the k = 1 result.
+
+    Measured |w(k) - w(1)| / |w(1)| for k = 32, 16, 8, 4, 2: 0.063, 0.0126, 0.0094, 0.0050,
+    0.0019 (since the springs' far ends move with the particles, 2026-12-25; before, with
+    them held where the particles were at the window's start, k = 4 gave 0.0013 and k = 16
+    13.8 x that, while a body that moved with its water lost a third of the impulse the
+    water gave: test_subcycled_interface_nearly_conserves_momentum)."""
     T = 0.004
     w1, m1 = mid_deflection_at(T, subcycle=False)
     sdt = m1.c.structure.stable_dt()
     errs = []
-    for k in (16, 4):
+    for k in (8, 4, 2):
         wk, mk = mid_deflection_at(T, dt_max=k * sdt * (1 - 1e-9))
         # k structure steps of its own stable dt, one more where the contact springs
         # lower the sub-step (coupling/coupled.py)
@@ -56,9 +63,9 @@ def test_subcycling_converges_to_no_subcycling():
     print("sub-cycling |w(k) - w(1)| / |w(1)|:", [e / abs(w1) for e in errs], "w1", w1)
     # the plate has moved a good part of its static deflection (-6.86e-5 m; measured w1 -3.1e-5)
     assert abs(w1) > 0.1 * 6.86e-5
-    # converging at least at first order (4 x fewer sub-steps: 4 x smaller; measured 13.8 x)
-    assert errs[1] < 0.25 * errs[0]
-    assert errs[1] < 0.005 * abs(w1)           # measured 0.0013
+    # converging at first order (measured 1.9 x and 2.6 x smaller for 2 x fewer sub-steps)
+    assert errs[1] < 0.6 * errs[0] and errs[2] < 0.5 * errs[1]
+    assert errs[2] < 0.004 * abs(w1)           # measured 0.0019
 
 
 def run_traj(tmp_path, n, steps=40, *extra):
@@ -221,10 +228,28 @@ def test_without_subcycling_the_interface_conserves_momentum():
     assert abs(pf + ps - p0) < 1e-12 * abs(p0)
 
 
-@pytest.mark.xfail(strict=True, reason="open: the linearised contact force of a sub-cycled "
-                   "window is not the force F^n the fluid's particles were kicked with "
-                   "(coupling/coupled.py): by t = 0.03 s the beam here received 13.2 N s/m of "
-                   "the 19.6 the blob lost (6.5 N s/m missing; without sub-cycling 14.6 of 14.6)")
+def test_subcycled_interface_nearly_conserves_momentum():
+    """Sub-cycled, the linearised contact force with the springs' far ends moving with the
+    particles (coupling/coupled.py): the beam receives 15.55 N s/m while the blob lost 15.32 by
+    t = 0.03 s (1.5 %; 0.11 % at a quarter of the step). With the far ends held where the
+    particles were at the window's start it received 13.2 of the 19.6 the blob lost."""
+    errs = []
+    for dt_max in (math.inf, 2e-4):
+        c, momentum = blob_on_free_beam(subcycle=True)
+        c.dt_max = dt_max
+        c.dt = c._estimate_dt()
+        p0 = sum(momentum())
+        while c.t < 0.03:
+            c.step()
+        pf, ps = momentum()
+        assert c.S.substeps > 1 and ps < -14.0
+        errs.append(abs(pf + ps - p0) / abs(ps))
+    assert errs[0] < 0.03 and errs[1] < 0.003
+
+
+@pytest.mark.xfail(strict=True, reason="open: the force a sub-cycled structure integrates over "
+                   "a window is not exactly the F^n the fluid's particles were kicked with "
+                   "(coupling/coupled.py): 1.5 % of the impulse at the step the contact allows")
 def test_subcycled_interface_conserves_momentum():
     c, momentum = blob_on_free_beam(subcycle=True)
     p0 = sum(momentum())

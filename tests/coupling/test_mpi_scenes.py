@@ -17,7 +17,7 @@ MPIEXEC = os.path.join(ROOT, ".venv", "bin", "mpiexec")
 
 #: scene, its small set-up (a few steps, a sample every step)
 CASES = {
-    "cylinder-drop": ["--dx", "0.0375", "--set", "max_steps=130"],  # the water loads the ring from step ~85
+    "cylinder-drop": ["--dx", "0.0375", "--set", "max_steps=40"],   # the water loads the ring from step ~36
     "plate-hydrostatic": ["--dx", "0.1", "--set", "Hw=1.0", "--set", "n_elements=6", "--set", "max_steps=12"],
     "dam-break-gate": ["--dx", "0.0125", "--set", "max_steps=12"],
 }
