@@ -293,3 +293,16 @@ def test_substep_count_does_not_flip_between_windows(kind):
     flips = int(np.sum(np.diff(counts) != 0))
     assert flips <= len(counts) // 100
     assert np.abs(s.x - s.X0).max() < 1e-4
+
+
+def test_an_older_coupling_state_layout_is_refused_by_name():
+    """The contact message grew from 12 to 15 columns (K and then H per node): a state saved
+    with the old layout is refused naming the array, instead of replacing it with one of the
+    wrong width that fails windows later."""
+    m = plate()
+    m.step()
+    st = m.c.state()
+    st["c_F.k_part"] = st["c_F.k_part"][:, :9].copy()
+    with pytest.raises(ValueError, match=r"coupling state 'c_F.k_part' has shape \(\d+, 9\), this "
+                                         r"code's \(\d+, 12\): a restart file of an older version"):
+        plate().c.load_state(st)
