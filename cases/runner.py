@@ -347,7 +347,10 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             # the record needs collective calls (counts, gathers) that the other ranks, still
             # stepping, will not make: this rank marks the record alone, then re-raises at once
             # so that abort_on_error ends every rank
-            _mark_rank_failure(out, run_id, exc, model, t_wall0)
+            try:
+                _mark_rank_failure(out, run_id, exc, model, t_wall0)
+            except Exception:  # the rank's own error is the one to end with
+                pass
             raise
         progress.done()
         for s in series.values():
