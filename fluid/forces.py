@@ -63,7 +63,7 @@ def kernel_gradient_wendland(r2, inv_h, s, eta2):
     Aly 2012, table 1), the factor q of dW/dq cancelling the 1/r. Evaluating only this
     polynomial, not the cubic spline's beside it, takes 16 % off the continuity loop of the
     wave scenes (stokes-294 at dx 0.5: 8.0 -> 6.7 ms a call)."""
-    r = math.sqrt(r2) + 1e-300
+    r = math.sqrt(r2 + 1e-24 * eta2)  # > 0 for coincident rows at any h (the same bits otherwise)
     D = 1.0 / (r * (r2 + eta2))
     t = 1.0 - 0.5 * r * inv_h
     F = -5.0 * s * inv_h * inv_h * t * t * t
@@ -77,7 +77,7 @@ def kernel_gradient_cubic(r2, inv_h, s, eta2):
     Each kernel's gradient goes to its own compiled copy of the continuity loop (a branch on
     the kernel in the loop costs more than it saves; the cubic spline's copy: 3D bench 69 ->
     63 ms a step, tenth session)."""
-    r = math.sqrt(r2) + 1e-300
+    r = math.sqrt(r2 + 1e-24 * eta2)  # > 0 for coincident rows at any h (the same bits otherwise)
     D = 1.0 / (r * (r2 + eta2))
     F = dw_dq_cubic(r * inv_h, s) * inv_h * (r2 + eta2) * D
     return F, r, D

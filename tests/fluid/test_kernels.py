@@ -76,3 +76,20 @@ def test_pair_loop_gradients_are_the_kernels_derivative(kernel_id):
     other = grads[WENDLAND_C2 if kernel_id == CUBIC else CUBIC]
     q = 0.7
     assert other((q * h) ** 2, 1.0 / h, s, eta2)[0] != pytest.approx(dw_dq(kernel_id, q, s) / (h * q * h), rel=1e-3)
+
+
+@pytest.mark.parametrize("h", [1e-2, 5e-4, 1e-6])
+def test_pair_gradient_of_coincident_rows_is_finite_at_any_h(h):
+    """Two rows at one point (r = 0): the pair factor F stays finite and the delta-SPH factor
+    r^2 F r D is 0 (found by a review helper: with r = sqrt(r2) + 1e-300, D = 1/(r (r^2 +
+    eta^2)) overflowed once h < 0.75 mm, F became NaN for the cubic spline and r^2 F r D NaN
+    for both kernels, and the stability guard stopped the run); for r > 0 the same bits."""
+    from fluid.forces import kernel_gradient_cubic, kernel_gradient_wendland
+    eta2 = 0.01 * h * h
+    for grad in (kernel_gradient_cubic, kernel_gradient_wendland):
+        F, r, D = grad(0.0, 1.0 / h, 1.0, eta2)
+        assert math.isfinite(F) and math.isfinite(D) and r > 0.0
+        assert (-0.0 * F) * r * D == 0.0
+        r2 = (0.3 * h) ** 2
+        F1, r1, _ = grad(r2, 1.0 / h, 1.0, eta2)
+        assert r1 == math.sqrt(r2)
