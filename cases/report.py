@@ -182,11 +182,13 @@ def _warm_up(scene, plan, param: str, out: Path) -> None:
 def format_table(rows, param: str, metric_names) -> str:
     """One line per run: variant, report value, count, steps, wall time, then every metric."""
     head = ["variant", param, "particles", "elements", "steps", "wall_s"] + list(metric_names)
-    lines = ["  ".join(f"{h:>14s}" for h in head)]
+    width = [max(14, len(h)) for h in head]  # a long metric name keeps its column aligned
+    lines = ["  ".join(f"{h:>{n}s}" for h, n in zip(head, width))]
     for r in rows:
         cells = [r["variant"], r["value"], r["particles"], r["elements"], r["steps"], r["wall_s"]]
         cells += [r.get(m, float("nan")) for m in metric_names]
-        lines.append("  ".join(f"{c:>14.4g}" if isinstance(c, float) else f"{c!s:>14s}" for c in cells))
+        lines.append("  ".join(f"{c:>{n}.4g}" if isinstance(c, float) else f"{c!s:>{n}s}"
+                               for c, n in zip(cells, width)))
     return "\n".join(lines)
 
 

@@ -34,7 +34,7 @@ from fluid.eos import EOS
 from fluid.geometry import box_walls, lattice
 from fluid.hydrostatic import initialise
 from fluid.particles import Kind
-from fluid.solver import FluidSolver
+from fluid.solver import FluidConfig, FluidSolver
 
 from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
 from ..scene import ConfigError, Param, Scene, check_whole_cells
@@ -94,6 +94,10 @@ class DamBreak(Scene):
         fc.domain = (tuple(lo), tuple(hi))
         return DamBreakModel(FluidSolver(fc, P), cfg["dx"])
 
+    def metrics_from(self, cfg):
+        """T = t sqrt(2 g / a) = 3, the last of the front's reference times."""
+        return 3.0 / math.sqrt(2.0 * FluidConfig.g / cfg["a"])
+
     def metrics(self, model, series, cfg):
         fr = series["front.csv"]
         a, g = cfg["a"], model.solver.cfg.g
@@ -101,13 +105,12 @@ class DamBreak(Scene):
         out = {"front_final_Z": float(fr["x_front"][-1] / a)}
         errs = []
         for Tk in (1.0, 2.0, 3.0):
-            if T[-1] >= Tk:
-                Z = float(np.interp(Tk, T, fr["x_front"]) / a)
-                out[f"front_Z_at_T{int(Tk)}"] = Z
-                Z_mm = float(np.interp(Tk, MM_T, MM_Z))
-                errs.append(abs(Z - Z_mm) / Z_mm)
-        if errs:
-            out["front_error_rel"] = max(errs)
+            # NaN where the run ended before T = Tk (the key is there all the same)
+            Z = float(np.interp(Tk, T, fr["x_front"]) / a) if T[-1] >= Tk else math.nan
+            out[f"front_Z_at_T{int(Tk)}"] = Z
+            Z_mm = float(np.interp(Tk, MM_T, MM_Z))
+            errs.append(abs(Z - Z_mm) / Z_mm)
+        out["front_error_rel"] = max(errs) if all(math.isfinite(e) for e in errs) else math.nan
         return out
 
 

@@ -354,6 +354,15 @@ class FloatingBox(Scene):
                                    "x_box": float(xn[:, 0].mean())}}
         return CoupledModel(coupled, sampler)
 
+    def heave_period_ref(self, cfg) -> float:
+        """T_n = 2 pi sqrt((d + pi B / 8) / g): the draft's water column plus the added mass
+        rho pi B^2 / 8 of a flat-bottomed 2D body (module docstring)."""
+        return 2 * math.pi * math.sqrt((self.draft(cfg) + math.pi * cfg["B"] / 8) / 9.81)
+
+    def metrics_from(self, cfg):
+        """The heave fit's window, fit_periods reference periods."""
+        return cfg["fit_periods"] * self.heave_period_ref(cfg)
+
     def metrics(self, model, series, cfg):
         if "gauges.csv" not in series:
             return {}
@@ -367,7 +376,7 @@ class FloatingBox(Scene):
                "draft_late_std": float(np.std(dr[late])),
                "coupling_share": float(series["coupling.csv"]["coupling_share"][-1]),
                "crossings": float(series["coupling.csv"]["crossings"][-1])}
-        T_ref = 2 * math.pi * math.sqrt((d_ref + math.pi * cfg["B"] / 8) / 9.81)
+        T_ref = self.heave_period_ref(cfg)
         out["heave_period_ref"] = T_ref
         yb = np.asarray(g["bottom"])
         win = t <= cfg["fit_periods"] * T_ref

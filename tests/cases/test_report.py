@@ -87,3 +87,14 @@ def test_report_reruns_a_run_made_by_other_code(tmp_path, capsys):
         assert "made by other code" in out and "reused" not in out
         assert json.loads(summary.read_text())["code"] == code_digest()
         data = json.loads(summary.read_text())
+
+
+def test_report_table_columns_stay_aligned_with_long_metric_names():
+    """A metric name longer than the 14-character cells (pressure_error_rel) widens its
+    column instead of pushing its header past the values (found by a review helper)."""
+    from cases.report import format_table
+    row = {"variant": "ramp", "value": 0.5, "particles": 10, "elements": 0, "steps": 5, "wall_s": 1.0,
+           "pressure_error_rel": 0.1, "x": 2.0}
+    head, line = format_table([row], "dx", ["pressure_error_rel", "x"]).splitlines()
+    assert len(head) == len(line)
+    assert head.index("pressure_error_rel") + len("pressure_error_rel") == line.index("0.1") + 3

@@ -192,6 +192,26 @@ def test_a_run_too_short_for_its_metrics_says_so(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
+def test_a_dam_break_too_short_for_its_front_times_says_so(tmp_path):
+    """dam-break to 0.05 s (T = t sqrt(2 g / a) = 0.93 < 1): the front's metrics at T = 1, 2, 3
+    are there, NaN, and the message says why (they were left out, with no word, found by a
+    review helper); `cases report` refuses the setting. floating-box names its heave window."""
+    import math
+    sc = get("dam-break")
+    s = run(sc, {"dx": 0.05715 / 4, "t_end": 0.05, "output_dt": 0.0, "progress_s": 0.0},
+            tmp_path / "d", quiet=True)
+    m = s["metrics"]
+    assert s["status"] == "completed" and "metrics are NaN" in s["message"]
+    assert all(math.isnan(m[k]) for k in ("front_Z_at_T1", "front_Z_at_T2", "front_Z_at_T3",
+                                          "front_error_rel"))
+    assert math.isfinite(m["front_final_Z"])
+    with pytest.raises(ConfigError, match=r"'t_end': value 0\.1 s ends before 0\.16"):
+        report(sc, [0.05715 / 4], {"t_end": "0.1"}, tmp_path / "r")
+    fb = get("floating-box")
+    cfg = fb.resolve({})
+    assert fb.metrics_from(cfg) == cfg["fit_periods"] * fb.heave_period_ref(cfg) < cfg["t_end"]
+
+
 def test_a_max_steps_stop_says_so(tmp_path):
     s = run(get("hydrostatic"), {**BASE, "max_steps": 3}, tmp_path / "m", quiet=True)
     assert s["status"] == "completed" and s["steps"] == 3

@@ -102,13 +102,14 @@ def test_a_continuation_on_another_thread_count_says_its_bits_differ(tmp_path):
     runner.Progress.note = lambda self, text: notes.append(text)
     try:
         run(sc, {}, tmp_path / "same", restart=tmp_path / "full" / "restart.npz", quiet=True)
-        assert notes == []  # the same thread count: nothing to say
+        assert not [n for n in notes if "thread" in n]  # the same thread count: nothing to say
         numba.set_num_threads(other)
         cont = run(sc, {}, tmp_path / "cont", restart=tmp_path / "full" / "restart.npz", quiet=True)
     finally:
         numba.set_num_threads(n0)
         runner.Progress.note = orig
     assert cont["threads"] == other
+    notes = [n for n in notes if "thread" in n]  # (the short t_end has its own note)
     assert len(notes) == 1
     assert f"continued on {other} numba thread(s), saved on {n0}" in notes[0]
     assert "round-off, not bit for bit" in notes[0]
