@@ -208,6 +208,9 @@ def test_cli_run_on_two_ranks_matches_serial(tmp_path):
     assert sp["canonical"] is True and ss["canonical"] is False
     assert sp["particles"] == ss["particles"] and sp["steps"] == ss["steps"]
     for k, v in ss["metrics"].items():
+        if v is None:  # NaN in summary.json (t_end = 0.03 s ends before the front's T = 1)
+            assert sp["metrics"][k] is None, k
+            continue
         assert abs(sp["metrics"][k] - v) <= 1e-10 * max(1.0, abs(v)), k
     fp = np.loadtxt(tmp_path / "par" / "front.csv", delimiter=",", skiprows=1)
     fs = np.loadtxt(tmp_path / "ser" / "front.csv", delimiter=",", skiprows=1)
