@@ -46,10 +46,10 @@ class Param:
             return "one of " + ", ".join(map(str, self.choices))
         if self.type is bool:
             return "true or false"
-        lo = "-inf" if self.lo is None else repr(self.lo)
-        hi = "inf" if self.hi is None else repr(self.hi)
+        lo = "(-inf" if self.lo is None else f"[{self.lo!r}"   # an open end: values are finite
+        hi = "inf)" if self.hi is None else f"{self.hi!r}]"
         name = "an integer" if self.type is int else "a number"
-        return f"{name} in [{lo}, {hi}]"
+        return f"{name} in {lo}, {hi}"
 
     def parse(self, text: str) -> Any:
         """Parse a command-line string into a checked value."""

@@ -334,3 +334,14 @@ def test_a_signal_after_the_last_step_is_named_in_the_summary(tmp_path, monkeypa
     monkeypatch.setattr(sc, "metrics", late)
     s = run(sc, BASE, tmp_path / "l", quiet=True)
     assert s["status"] == "completed" and "Ctrl-C arrived after the last step" in s["message"]
+
+
+def test_an_open_end_of_a_range_is_written_open():
+    """A range without an upper bound reads [lo, inf): infinity itself is refused as not
+    finite, and the message said "allowed: a number in [0.0, inf]" (a review helper)."""
+    from cases.scene import Param
+    assert Param("t_end", 1.0, "", lo=0.0).allowed() == "a number in [0.0, inf)"
+    assert Param("x", 1.0, "").allowed() == "a number in (-inf, inf)"
+    assert Param("n", 1, "", lo=1, hi=9).allowed() == "an integer in [1, 9]"
+    with pytest.raises(ConfigError, match=r"'t_end': value inf is not finite; allowed: a number in \[0\.0, inf\)"):
+        get("hydrostatic").resolve({"t_end": "inf"})
