@@ -85,9 +85,7 @@ def interface_masses(s, nodes: np.ndarray) -> np.ndarray:
     free = s.free.reshape(-1, ndn)[:, :dim]
     m[~(free > 0).any(axis=1)] = np.inf
     for b in s.rigid_bodies:
-        I = float(np.min(np.atleast_1d(b.Ib)))
-        r2 = ((s.x[b.nodes] - b.x) ** 2).sum(axis=1)
-        m[b.nodes] = 1.0 / (1.0 / b.mass + r2 / I)
+        m[b.nodes] = b.point_masses(s.x[b.nodes] - b.x)
     m[m <= 0] = np.inf
     return m[nodes]
 

@@ -100,6 +100,12 @@ class Particles:
         self.n_ghost = 0
         self.layout += 1
 
+    def fluid_volume(self) -> float:
+        """Sum of m / rho over the local fluid rows [m^3; m^2, per metre, in 2D]."""
+        n = self.n_local
+        f = self.kind[:n] == Kind.FLUID
+        return float(np.sum(self.m[:n][f] / self.rho[:n][f]))
+
     def state(self, prefix: str = "p_") -> dict[str, np.ndarray]:
         """Copies of the local rows of every array (restart files)."""
         n = self.n_local

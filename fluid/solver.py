@@ -537,10 +537,7 @@ class FluidSolver:
     def fluid_volume(self) -> float:
         """Volume of the fluid rows, sum of m / rho [m^3; m^2, per metre, in 2D]: the mass of a
         row never changes, so this is what the density's drift changes."""
-        P = self.P
-        n = P.n_local
-        f = P.kind[:n] == Kind.FLUID
-        return float(np.sum(P.m[:n][f] / P.rho[:n][f]))
+        return self.P.fluid_volume()
 
     @property
     def n_particles(self) -> int:

@@ -507,11 +507,9 @@ class Structure:
         mn = self.m_nodal.reshape(-1, ndn)
         q = np.ones(self.n_nodes)
         for b in self.rigid_bodies:
-            I = float(np.min(np.atleast_1d(b.Ib)))
-            r2 = (b.r0 ** 2).sum(axis=1)
-            mt = 1.0 / (1.0 / b.mass + r2 / I)
-            qt = mn[b.nodes, 0] / mt
-            qr = mn[b.nodes, d:].max(axis=1) / I if ndn > d else np.zeros(len(b.nodes))
+            qt = mn[b.nodes, 0] / b.point_masses(b.r0)
+            qr = mn[b.nodes, d:].max(axis=1) / float(np.min(np.atleast_1d(b.Ib))) if ndn > d \
+                else np.zeros(len(b.nodes))
             q[b.nodes] = np.maximum(q[b.nodes], np.maximum(qt, qr))
         if not (q > 1.0).any():
             return

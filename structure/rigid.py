@@ -223,6 +223,13 @@ class RigidBody:
         c, s = np.cos(self.angle), np.sin(self.angle)
         return np.array([[c, -s], [s, c]])
 
+    def point_masses(self, r: np.ndarray) -> np.ndarray:
+        """The translational mass the body shows at points r from its CG (n, dim):
+        1 / (1/m + |r|^2 / I_min), a bound for any direction of a force there (what a contact
+        spring or an element attached at a body node acts on)."""
+        I = float(np.min(np.atleast_1d(self.Ib)))
+        return 1.0 / (1.0 / self.mass + (np.asarray(r) ** 2).sum(axis=1) / I)
+
     @property
     def omega_space(self):
         if self.dim == 2:

@@ -345,9 +345,7 @@ class FloatingBox(Scene):
             if P is None:
                 return {}
             lvl = water_level(P, [(Ls, xb - 0.5 * B), (xb + 1.5 * B, W - Ls)], dx)
-            n = P.n_local
-            f = P.kind[:n] == 0
-            vol = float(np.sum(P.m[:n][f] / P.rho[:n][f]))
+            vol = P.fluid_volume()
             lvl_v = (vol - B * bottom) / (W - B)  # mean level from the fluid volume
             return {"gauges.csv": {"bottom": bottom, "level": lvl, "draft": lvl - bottom,
                                    "level_volume": lvl_v, "draft_volume": lvl_v - bottom,
