@@ -391,6 +391,19 @@ def scatter_add_scaled(nodes, f_local, scale, f, ndn):
 
 
 @njit(cache=True)
+def mass_scaled_norm2(nodes, f_local, m, free, ndn):
+    """sum_k sum_{i<3} f_local[3 k + i]^2 / m[ndn nodes[k] + i] over the DOFs with free != 0:
+    |M^(-1/2) a|^2 of a gathered nodal vector a (the gas stiffness's eigenvalue, airbag.py)."""
+    s = 0.0
+    for k in range(nodes.shape[0]):
+        for i in range(3):
+            j = ndn * nodes[k] + i
+            if free[j] != 0.0:
+                s += f_local[3 * k + i] * f_local[3 * k + i] / m[j]
+    return s
+
+
+@njit(cache=True)
 def central_difference(v, x, th, R, a_force, m, free, alpha, hk, dt, dim, du):
     """Central-difference (leap-frog) step, Belytschko, Liu & Moran, "Nonlinear Finite
     Elements for Continua and Structures", box 6.1:

@@ -7,23 +7,51 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .sections import StructureInputError
+from .sections import StructureInputError, check_range
 
 _DIM_OF_CELL = {"line": 1, "triangle": 2}
 
 
-def _indices(what: str, a) -> np.ndarray:
+def _indices(what: str, a, owner: str = "StructureMesh") -> np.ndarray:
     """``a`` as int64 node indices; a float that is not a whole number is refused (it used to be
     cut to an integer without a word)."""
     arr = np.asarray(a)
     if arr.size and arr.dtype.kind == "f":
         bad = ~np.isfinite(arr) | (arr != np.round(arr))
         if bad.any():
-            raise StructureInputError(f"StructureMesh: {what} has the index {float(arr[bad].ravel()[0])!r}; "
+            raise StructureInputError(f"{owner}: {what} has the index {float(arr[bad].ravel()[0])!r}; "
                                       f"allowed: whole node numbers")
     elif arr.size and arr.dtype.kind not in "iub":
-        raise StructureInputError(f"StructureMesh: {what} is of type {arr.dtype}; allowed: whole node numbers")
+        raise StructureInputError(f"{owner}: {what} is of type {arr.dtype}; allowed: whole node numbers")
     return np.ascontiguousarray(arr, dtype=np.int64)
+
+
+def _whole(owner: str, name: str, value, lo: int) -> int:
+    """A whole number >= lo (a bool, a float with a fraction or a string refused by name)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < lo:
+        raise StructureInputError(f"{owner}: field '{name}' = {value!r}; allowed: a whole number >= {lo}")
+    return int(value)
+
+
+def _length(owner: str, name: str, value) -> float:
+    """A finite length > 0 [m] (a negative radius turned the generated faces inward)."""
+    return check_range(owner, name, value, 0.0, None, lo_open=True)
+
+
+def _dim(owner: str, value) -> int:
+    if isinstance(value, (bool, np.bool_)) or value not in (2, 3):
+        raise StructureInputError(f"{owner}: field 'dim' = {value!r}; allowed: 2 or 3")
+    return int(value)
+
+
+def _point(owner: str, name: str, value, n: int) -> np.ndarray:
+    try:
+        c = np.asarray(value, dtype=float).ravel()
+    except (TypeError, ValueError):
+        c = np.full(0, np.nan)
+    if c.shape != (n,) or not np.isfinite(c).all():
+        raise StructureInputError(f"{owner}: field '{name}' = {value!r}; allowed: {n} finite coordinates [m]")
+    return c
 
 
 @dataclass
@@ -141,12 +169,8 @@ class StructureMesh:
     def line(n: int, L: float, dim: int = 2, direction=None) -> "StructureMesh":
         """n straight elements from the origin along ``direction`` (default x), length L.
         Node sets 'start', 'end', 'all'."""
-        if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
-            raise StructureInputError(f"StructureMesh.line: field 'n' = {n!r}; allowed: a whole number >= 1")
-        if dim not in (2, 3):
-            raise StructureInputError(f"StructureMesh.line: field 'dim' = {dim!r}; allowed: 2 or 3")
-        if not (np.isfinite(L) and L > 0):
-            raise StructureInputError(f"StructureMesh.line: field 'L' = {L!r}; allowed: a length > 0 [m]")
+        own = "StructureMesh.line"
+        n, dim, L = _whole(own, "n", n, 1), _dim(own, dim), _length(own, "L", L)
         d = np.zeros(dim)
         d[0] = 1.0
         if direction is not None:
@@ -167,8 +191,9 @@ class StructureMesh:
         """2D closed ring of n straight elements on radius R; node 0 at the bottom (angle -pi/2),
         counter-clockwise. Face set 'outer': segments (a, b) whose right-hand normal
         (t_y, -t_x), t = x_b - x_a, points outward; node sets 'bottom' (node 0), 'top', 'all'."""
-        if int(n) < 3:
-            raise StructureInputError(f"StructureMesh.ring: field 'n' = {n}; allowed: >= 3")
+        own = "StructureMesh.ring"
+        n, R = _whole(own, "n", n, 3), _length(own, "R", R)
+        center = _point(own, "center", center, 2)
         a = -0.5 * np.pi + 2.0 * np.pi * np.arange(n) / n
         pts = np.column_stack([center[0] + R * np.cos(a), center[1] + R * np.sin(a)])
         conn = np.column_stack([np.arange(n), (np.arange(n) + 1) % n])
@@ -180,8 +205,9 @@ class StructureMesh:
         """Triangulated rectangle [0,a] x [0,b] (z = 0), nx x ny squares, each cut into 2
         triangles with alternating diagonals (union-jack free, unbiased). Node sets 'edge'
         (whole boundary), 'x0', 'x1', 'y0', 'y1', 'all'; face set 'surface'."""
-        if int(nx) < 1 or int(ny) < 1:
-            raise StructureInputError(f"StructureMesh.rectangle: fields 'nx', 'ny' = {nx}, {ny}; allowed: >= 1")
+        own = "StructureMesh.rectangle"
+        nx, ny = _whole(own, "nx", nx, 1), _whole(own, "ny", ny, 1)
+        a, b, dim = _length(own, "a", a), _length(own, "b", b), _dim(own, dim)
         xs, ys = np.linspace(0, a, nx + 1), np.linspace(0, b, ny + 1)
         X, Y = np.meshgrid(xs, ys, indexing="ij")
         pts = np.column_stack([X.ravel(), Y.ravel()] + ([np.zeros(X.size)] if dim == 3 else []))
@@ -206,9 +232,11 @@ class StructureMesh:
     def sphere(R: float, refine: int = 2, center=(0.0, 0.0, 0.0)) -> "StructureMesh":
         """Icosphere of radius R (20 * 4^refine triangles, outward orientation). Face set
         'surface', node set 'all'."""
+        own = "StructureMesh.sphere"
         if not isinstance(refine, (int, np.integer)) or isinstance(refine, bool) or not 0 <= refine <= 7:
-            raise StructureInputError(f"StructureMesh.sphere: field 'refine' = {refine!r}; allowed: a whole "
+            raise StructureInputError(f"{own}: field 'refine' = {refine!r}; allowed: a whole "
                                       f"number in 0..7 (20 x 4^refine triangles)")
+        R, center = _length(own, "R", R), _point(own, "center", center, 3)
         t = (1.0 + 5 ** 0.5) / 2.0
         v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
                       [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], float)
@@ -233,5 +261,5 @@ class StructureMesh:
                 ab, bc, ca = midpoint(a, b), midpoint(b, c), midpoint(c, a)
                 nf += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
             v, f = np.array(verts), np.array(nf)
-        pts = R * v + np.asarray(center, dtype=float)
+        pts = R * v + center
         return StructureMesh(pts, {"triangle": f}, {"all": np.arange(len(pts))}, {"surface": f})

@@ -38,7 +38,7 @@ import scipy.sparse.linalg as spla
 from . import kernels
 from .airbag import Airbag
 from .groups import Beam2DGroup, Beam3DGroup, MembraneGroup, ShellGroup
-from .mesh import StructureMesh
+from .mesh import StructureMesh, _indices
 from .rigid import RigidBody
 from .sections import BeamSection, MembraneSection, ShellSection, StabilityError, StructureInputError, check_range
 
@@ -412,7 +412,7 @@ class Structure:
                                           f"{', '.join(sorted(self.mesh.face_sets)) or 'none'}")
             f = self.mesh.face_sets[faces]
         else:
-            f = np.asarray(faces)
+            f = _indices("field 'faces'", faces, f"Structure.add_airbag '{name}'")  # 0.4 was node 0
         fi = np.asarray(f, dtype=np.int64)
         if fi.size and (fi.min() < 0 or fi.max() >= self.n_nodes):
             bad = fi[(fi < 0) | (fi >= self.n_nodes)][0]
@@ -587,17 +587,24 @@ class Structure:
     # ------------------------------------------------------------------ time step
     def stable_dt(self) -> float:
         """Stable time step: safety * 2 / omega_max (omega_max: the largest element
-        frequency, an upper bound of the assembled one), reduced for stiffness damping
+        frequency, an upper bound of the assembled one, with each airbag's gas stiffness
+        added to its square, recomputed every step), reduced for stiffness damping
         beta to (2 / omega)(sqrt(1 + xi^2) - xi), xi = beta omega / 2 (Belytschko et al.,
         eq. 6.2.31), beta the largest sum of the stiffness windows active at one time.
         Rigid bodies alone: inf."""
         if not self.finalized:
             raise StructureInputError("Structure.stable_dt: call finalize() first")
-        if self._stable is None:
-            if self._omega_e.size == 0:
+        if self._stable is None or self.airbags:
+            w2 = float(self._omega_e.max()) ** 2 if self._omega_e.size else 0.0
+            # the gas stiffness of each bag (rank one, airbag.py) at its last refresh; the
+            # bound of a sum is at most the sum of the bounds (a soft bag's breathing mode ran
+            # at omega dt 6.6 at the elements' stable step, unstable at step 11)
+            for bag in self.airbags:
+                w2 += bag.omega2(self.m, self.free, self.ndn)
+            if not w2 > 0.0:
                 self._stable = math.inf
             else:
-                w = float(self._omega_e.max())
+                w = math.sqrt(w2)
                 beta = self._beta_max()
                 xi = 0.5 * beta * w
                 # sqrt(1 + xi^2) - xi without the cancellation at large xi (it gave 0 at beta 1e4)
@@ -1019,3 +1026,4 @@ class Structure:
             b._x_prev = np.array(s.get(f"body{i}_x_prev", b.x), dtype=float)
         for i, bag in enumerate(self.airbags):
             bag.m, bag.T, bag.V, bag.p = map(float, s[f"bag{i}"])
+            bag._unit_load(self._x3())  # its stiffness at the loaded x (stable_dt)

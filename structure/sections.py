@@ -26,7 +26,7 @@ def check_range(owner: str, name: str, value, lo=None, hi=None, lo_open=False, h
         raise StructureInputError(f"{owner}: field '{name}' = {value!r} is not a number") from None
     lo_s = "-inf" if lo is None else repr(lo)
     hi_s = "inf" if hi is None else repr(hi)
-    rng = f"{'(' if lo_open else '['}{lo_s}, {hi_s}{')' if hi_open else ']'}"
+    rng = f"{'(' if lo_open else '['}{lo_s}, {hi_s}{')' if hi_open or hi is None else ']'}"
     bad = not math.isfinite(v)
     if lo is not None:
         bad |= v <= lo if lo_open else v < lo

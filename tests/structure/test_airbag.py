@@ -118,3 +118,77 @@ def test_refresh_allocates_nothing_per_step():
     peak = tracemalloc.get_traced_memory()[1] - base
     tracemalloc.stop()
     assert peak < 3 * 8 * s.n_nodes // 4, peak  # well under one (n, 3) float array
+
+
+def _breathing_bag(E_m, t_m, mode, over, refine=2):
+    s = Structure(StructureMesh.sphere(R0, refine=refine))
+    s.add_membranes(MembraneSection(Material(E_m, NU, RHO), t_m))
+    bag = s.add_airbag("surface", R_gas=RG, T=TG, p_ambient=PA, mode=mode, gamma=1.4)
+    s.finalize()
+    bag.m *= over  # over-filled at the mesh's volume
+    bag.p = bag.m * RG * TG / bag.V
+    return s, bag
+
+
+def test_adiabatic_breathing_bag_keeps_its_energy():
+    """A closed bag 5 % over-filled, free, no damping: the gas energy pV/(gamma - 1), the
+    membrane's and the ambient work p_amb V add up to a constant, pV^gamma stays the
+    isentrope's and V never falls below its start (the bag's least volume). With the
+    pressure of the step before's temperature the gas stiffened one step late (a review
+    helper's run, 3.75 % over-filled: V/V0 over [0.83, 1.19], the kinetic energy 2.0e3 J, the
+    total up by 5.2e3 J where the oscillation holds about 15 J)."""
+    s, bag = _breathing_bag(E, T_F, "adiabatic", 1.05)
+    V0 = bag.V
+    E0 = bag.p * bag.V / 0.4 + PA * bag.V
+    pv0 = bag.p * bag.V ** 1.4
+    vmin, vmax, kemax, pv_err = np.inf, 0.0, 0.0, 0.0
+    while s.t < 0.05:
+        s.advance(s.stable_dt())
+        vmin, vmax = min(vmin, bag.V / V0), max(vmax, bag.V / V0)
+        kemax = max(kemax, s.energy.last[1])
+        pv_err = max(pv_err, abs(bag.p * bag.V ** 1.4 / pv0 - 1))
+    ke, ie = s.energy.last[1], s.energy.last[2]
+    drift = ke + ie + bag.p * bag.V / 0.4 + PA * bag.V - E0
+    print(f"adiabatic bag: V/V0 in [{vmin:.4f}, {vmax:.4f}], KE max {kemax:.2f} J, energy drift "
+          f"{drift:.3f} J, pV^gamma {pv_err:.1e}")
+    assert pv_err < 1e-12
+    assert vmin > 0.9999 and vmax < 1.06
+    assert kemax < 40.0 and abs(drift) < 0.1 * kemax
+
+
+def test_soft_bag_is_stable_at_its_stable_step():
+    """A soft, thin membrane (E 1 MPa, 0.1 mm) around 0.26 m^3 of air at 1 bar: the gas, not the
+    membrane, sets the step (breathing mode omega^2 = 3 gamma_eff p / (rho t R0)). The
+    elements' step alone put it at omega dt = 6.6 / 7.9 and the run stopped at step 11 / 12."""
+    for mode, g in (("isothermal", 1.0), ("adiabatic", 1.4)):
+        s, bag = _breathing_bag(1e6, 1e-4, mode, 1.0)
+        s.v.reshape(-1, s.ndn)[:, :3] = 0.01 * s.x / R0  # radial kick
+        V0 = bag.V
+        dt = s.stable_dt()
+        omega = np.sqrt(3 * g * PA / (RHO * 1e-4 * R0))
+        assert omega * dt < 2.0 * s.safety
+        dv = []
+        for _ in range(1500):
+            s.advance(s.stable_dt())
+            dv.append(abs(bag.V / V0 - 1))
+        print(f"{mode}: omega dt {omega * dt:.2f}, max |V/V0 - 1| first / last 300 steps "
+              f"{max(dv[:300]):.2e} / {max(dv[-300:]):.2e}")
+        assert max(dv[-300:]) < 1.2 * max(dv[:300]) < 1e-4
+
+
+def test_flipped_face_is_refused():
+    """A cube with one side's two triangles reversed is closed but not oriented: its
+    divergence volume depends on the origin (8 m^3 read 21.3 moved by 5 m)."""
+    from structure.airbag import Airbag
+    from structure.sections import StructureInputError
+    import pytest
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    F = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))])
+    P = 2.0 * np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], float)
+    bag = Airbag(F)
+    bag.start(P + 5.0)
+    assert np.isclose(bag.V, 8.0, rtol=1e-14)
+    G = F.copy()
+    G[:2] = G[:2, ::-1]
+    with pytest.raises(StructureInputError, match=r"'faces' is not consistently oriented \(face"):
+        Airbag(G)

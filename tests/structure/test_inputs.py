@@ -17,7 +17,7 @@ def test_material_ranges(kw, field):
 
 def test_section_and_mesh_errors():
     m = Material(1e9, 0.3, 1000.0)
-    with pytest.raises(StructureInputError, match=r"'t' = 0.0 is outside the allowed range \(0.0, inf\]"):
+    with pytest.raises(StructureInputError, match=r"'t' = 0.0 is outside the allowed range \(0.0, inf\)"):
         ShellSection(m, 0.0)
     with pytest.raises(StructureInputError, match="'A'"):
         BeamSection(m, A=-1.0, I=1.0)
@@ -142,7 +142,7 @@ def test_rigid_body_nodes_may_not_be_fixed_and_need_a_cg():
 def test_rayleigh_damping_coefficients_are_checked(alpha, beta, field):
     """A negative or non-finite coefficient was silently dropped (no window, no error)."""
     s = Structure(StructureMesh.line(2, 1.0))
-    with pytest.raises(StructureInputError, match=rf"add_rayleigh_damping: field '{field}' = .* allowed range \[0.0, inf\]"):
+    with pytest.raises(StructureInputError, match=rf"add_rayleigh_damping: field '{field}' = .* allowed range \[0.0, inf\)"):
         s.add_rayleigh_damping(alpha, beta)
     assert s.damping == []
 
@@ -197,7 +197,13 @@ def _beam(n=4):
     (lambda: StructureMesh.line(2, 1.0, direction=[0, 0]), "not all zero"),
     (lambda: StructureMesh.line(2, 1.0, direction=[1, 0, 0]), "2 finite components"),
     (lambda: StructureMesh.line(2.5, 1.0), "'n' = 2.5"),
-    (lambda: StructureMesh.ring(12, np.nan), "finite coordinates"),
+    (lambda: StructureMesh.ring(12, np.nan), "'R' = nan"),
+    (lambda: StructureMesh.ring(12, -1.0), r"'R' = -1.0 is outside the allowed range \(0.0, inf\)"),
+    (lambda: StructureMesh.ring(3.5, 1.0), "'n' = 3.5; allowed: a whole number >= 3"),
+    (lambda: StructureMesh.sphere(-1.0), "'R' = -1.0"),
+    (lambda: StructureMesh.sphere(1.0, center=(0, 0)), "'center'"),
+    (lambda: StructureMesh.rectangle(2, 2, -1.0, 1.0), "'a' = -1.0"),
+    (lambda: StructureMesh.rectangle(2, 2, 1.0, 1.0, dim=5), "'dim' = 5; allowed: 2 or 3"),
     (lambda: StructureMesh(np.zeros((3, 2)), {}, {}, {"f": [[0, 1, 2]]}), r"face set 'f' has shape \(1, 3\)"),
     (lambda: StructureMesh(np.zeros((3, 2)), {"line": [[0.5, 1.2]]}), "the index 0.5"),
     (lambda: StructureMesh(np.zeros((3, 2)), {}, {"a": [0.7]}), "node set 'a' has the index 0.7"),
