@@ -10,7 +10,7 @@ import numpy as np
 from fluid.particles import Kind
 from fluid.solver import FluidConfig, FluidSolver
 
-from .scene import Frame, Param
+from .scene import ConfigError, Frame, Param
 
 
 def fluid_params(**defaults) -> tuple[Param, ...]:
@@ -34,6 +34,14 @@ def fluid_params(**defaults) -> tuple[Param, ...]:
         Param("p_min", d["p_min"], "cut-off (minimum) pressure [Pa]"),
         Param("layers", d["layers"], "layers of wall particles", lo=1, hi=8),
     )
+
+
+def check_sound_speed(c0: float, u: float, flow: str) -> None:
+    """ConfigError unless c0 >= 5 u, u the scene's fastest flow (``flow`` says which): weak
+    compressibility asks c0 >= 10 x it, and every fluid scene refuses below half that."""
+    if c0 < 5.0 * u:
+        raise ConfigError(f"parameter 'c0': value {c0!r} m/s is below 5 x {flow} {u:.3g} m/s (weak "
+                          f"compressibility asks c0 >= 10 x the fastest flow); allowed: c0 >= {5.0 * u:.3g}")
 
 
 def fluid_config(cfg: dict, dim: int, **extra) -> FluidConfig:

@@ -41,6 +41,21 @@ def resample_uniform(t, y):
     return float(tu[1] - tu[0]) if t.size > 1 else 0.0, np.interp(tu, t, np.asarray(y, dtype=float))
 
 
+def record_frequency(t, y, f_ref, lo=0.7, hi=1.3, periods=5.0) -> float:
+    """The frequency [Hz] of the spectral peak of the record (t, y) in [lo, hi] f_ref, or NaN
+    where the record cannot give it: shorter than ``periods`` periods of f_ref, or sampled
+    slower than twice the band's upper edge (an aliased peak). (Both passed before: half a
+    period of a cantilever's mode 1 gave an 87 % error, a mode sampled below its Nyquist
+    rate 26 %: review helper.)"""
+    t = np.asarray(t, dtype=float)
+    if t.size < 8 or not (t[-1] - t[0]) * f_ref >= periods:
+        return math.nan
+    if (t[-1] - t[0]) / (t.size - 1) > 0.5 / (hi * f_ref):
+        return math.nan
+    dt, yu = resample_uniform(t, y)
+    return spectral_peak(yu, dt, lo * f_ref, hi * f_ref)
+
+
 def spectral_peak(y, dt, f_lo, f_hi, pad: int = 16) -> float:
     """Frequency [Hz] of the largest spectral peak of y (uniform step dt) in [f_lo, f_hi]:
     mean removed, Hann window, zero padding by ``pad``, and a parabola through the log

@@ -7,10 +7,11 @@ t_free; then mass-proportional damping (zeta of critical for mode 1, a damping t
 settles it on the static deflection.
 Reference (validation.md section 4): tip deflection P L^3 / (3 E I);
 omega_n = (beta_n L)^2 sqrt(E I / (rho A L^4)), beta L = 1.87510, 4.69409.
-Metrics: deflection_error_rel (settled tip; NaN with zeta = 0 or t_end <= t_free, where
-nothing settles), freq1_error_rel / freq2_error_rel (FFT of the
-tip motion during the free phase), and the same frequencies from the eigenvalues of K and
-the lumped M (freq1_eig_error_rel, freq2_eig_error_rel).
+Metrics: deflection_error_rel (settled tip; NaN with zeta = 0, or where the run ends before
+t_free + 10 / sigma, sigma the slowest decay rate of the damped modes: the tip within about
+5e-5 of its rest), freq1_error_rel / freq2_error_rel (FFT of the tip motion during the free
+phase; NaN where it holds fewer than 5 periods of the mode), and the same frequencies from
+the eigenvalues of K and the lumped M (freq1_eig_error_rel, freq2_eig_error_rel).
 Dimensions (chosen): 1 m x 20 mm x 20 mm steel, P = 10 N (tip deflection L/1000: linear).
 
 This module also holds :class:`StructureModel`, the runner adapter of a structure-only
@@ -23,7 +24,7 @@ import math
 import numpy as np
 
 from structure import BeamSection, Material, Structure, StructureMesh
-from structure.analysis import cantilever_omega, cantilever_tip_deflection, resample_uniform, spectral_peak
+from structure.analysis import cantilever_omega, cantilever_tip_deflection, record_frequency
 
 from ..scene import ConfigError, Frame, Param, Scene
 
@@ -105,10 +106,43 @@ class CantileverScene(Scene):
     report_values = (4, 8, 16, 32)
     report_overrides = {"output_dt": 0.0}
 
+    #: periods of a mode its FFT needs (structure.analysis.record_frequency)
+    periods = 5.0
+    #: the spectral band of each mode about its reference frequency
+    bands = ((0.5, 1.5), (0.7, 1.3))
+
     def check(self, cfg):
         if cfg["P"] == 0.0:
             raise ConfigError("parameter 'P': value 0.0 gives nothing to measure; allowed: a nonzero force in "
                               "[-1e9, 1e9]")
+        _, w, _ = self.references(cfg)
+        f1, f2 = (wk / (2 * math.pi) for wk in w)
+        t_min = self.periods / f1
+        if 0.0 < cfg["t_free"] < t_min:
+            raise ConfigError(f"parameter 't_free': value {cfg['t_free']!r} s holds fewer than {self.periods:g} "
+                              f"periods of mode 1 ({f1:.6g} Hz) for its FFT; allowed: 0 (no free vibration) "
+                              f"or t_free >= {t_min:.6g} s")
+        dt_max = 0.5 / (self.bands[1][1] * f2)
+        if cfg["sample_dt"] > dt_max:
+            raise ConfigError(f"parameter 'sample_dt': value {cfg['sample_dt']!r} s samples mode 2 ({f2:.6g} Hz) "
+                              f"below the Nyquist rate of its band; allowed: sample_dt <= {dt_max:.6g} s (0: "
+                              f"every step)")
+
+    def _settle(self, cfg) -> float:
+        """10 / sigma: sigma the slowest decay rate under the mass damping 2 zeta omega_1 (every
+        underdamped mode decays at zeta omega_1; mode 1, overdamped, at omega_1 (zeta -
+        sqrt(zeta^2 - 1)))."""
+        w1 = self.references(cfg)[1][0]
+        z = cfg["zeta"]
+        return 10.0 / (w1 * (z - math.sqrt(max(z * z - 1.0, 0.0))))
+
+    def metrics_from(self, cfg):
+        """The settled deflection's t_free + 10 / sigma (with zeta > 0); the free window's 5
+        periods of mode 1 (with t_free > 0)."""
+        need = cfg["t_free"] + self._settle(cfg) if cfg["zeta"] > 0 else 0.0
+        if cfg["t_free"] > 0:
+            need = max(need, self.periods * 2 * math.pi / self.references(cfg)[1][0])
+        return need
 
     def section(self, cfg):
         return BeamSection.rectangle(Material(cfg["E"], cfg["nu"], cfg["rho"]), cfg["b"], cfg["h"])
@@ -139,22 +173,18 @@ class CantileverScene(Scene):
         sec, w, d_ref = self.references(cfg)
         g = series["gauges.csv"]
         t, y = np.asarray(g["t"]), np.asarray(g["tip_y"])
-        # the settled deflection needs the damped settling after t_free
-        settled = cfg["zeta"] > 0 and t[-1] > cfg["t_free"]
+        # the settled deflection needs the damped settling after t_free (1.21 s, 0.01 s of
+        # damping, read 0.668)
+        settled = cfg["zeta"] > 0 and t[-1] >= (cfg["t_free"] + self._settle(cfg)) * (1.0 - 1e-12)
         out = {"deflection_error_rel": abs(y[-1] / d_ref - 1.0) if settled else math.nan,
                "freq1_eig_error_rel": abs(model.omega_eig[0] / w[0] - 1.0),
                "freq2_eig_error_rel": abs(model.omega_eig[1] / w[1] - 1.0),
                "stable_dt": model.dt}
         free = t <= cfg["t_free"]
-        f = [wk / (2 * math.pi) for wk in w]
-        try:
-            dt_s, yu = resample_uniform(t[free], y[free])
-            f1 = spectral_peak(yu, dt_s, 0.5 * f[0], 1.5 * f[0])
-            f2 = spectral_peak(yu, dt_s, 0.7 * f[1], 1.3 * f[1])
-            out["freq1_error_rel"] = abs(f1 / f[0] - 1.0)
-            out["freq2_error_rel"] = abs(f2 / f[1] - 1.0)
-        except ValueError:  # a run too short for a spectrum
-            out["freq1_error_rel"] = out["freq2_error_rel"] = math.nan
+        for k, (wk, (lo, hi)) in enumerate(zip(w, self.bands), start=1):
+            f = wk / (2 * math.pi)
+            fk = record_frequency(t[free], y[free], f, lo, hi, self.periods) if free.sum() else math.nan
+            out[f"freq{k}_error_rel"] = abs(fk / f - 1.0)
         return out
 
 

@@ -33,7 +33,10 @@ Variants:
   first contact, and the Campbell & Weynberg fit (DNV-RP-C205)
   Cs_CW(s) = 5.15 / (1 + 19 s / D) + 0.55 s / D.
   Metric slamming_cw_error_rel = |<Cs> / <Cs_CW> - 1|, means over 0 < s <= 0.1 D
-  (<Cs_CW> = (5.15 / 1.9) ln 2.9 + 0.0275 = 2.913 for the full window).
+  (<Cs_CW> = (5.15 / 1.9) ln 2.9 + 0.0275 = 2.913 for the full window); NaN (with every Cs
+  window mean) for a run that ends before s = 0.1 D. The elastic ring reports the same Cs
+  means (on its initial V, over the depth it reaches, up to 0.1 D) for comparison, and its
+  slamming_cw_error_rel is NaN: it slows down, and the fit is for a constant speed.
 
 First contact is the geometric touch: the top particles lie dx / 2 below y = H and the contact
 thickness dx / 2 + wall / 2 is measured from the mid-line, so the first force comes in the
@@ -62,7 +65,7 @@ from fluid.hydrostatic import initialise
 from fluid.solver import FluidSolver
 from structure import BeamSection, Material, Structure, StructureMesh
 
-from ..fluid_model import fluid_config, fluid_params, new_particles
+from ..fluid_model import check_sound_speed, fluid_config, fluid_params, new_particles
 from ..scene import ConfigError, Param, Scene
 from .floating_box import CoupledModel
 
@@ -116,14 +119,18 @@ class CylinderDrop(Scene):
         if cfg["V"] > 0 and cfg["drop_height"] != self.all_params()["drop_height"].default:
             raise ConfigError(f"parameter 'drop_height': value {cfg['drop_height']!r} is not used when the entry "
                               f"speed V = {cfg['V']!r} m/s is given; allowed: one of V > 0 or drop_height")
-        u = self.speed(cfg)
-        if cfg["c0"] < 5.0 * u:  # the threshold of the dam break's and the waves' checks
-            raise ConfigError(f"parameter 'c0': value {cfg['c0']!r} m/s is below 5 x the entry speed "
-                              f"{u:.3g} m/s (weak compressibility asks c0 >= 10 x the fastest flow); "
-                              f"allowed: c0 >= {5.0 * u:.3g}")
+        check_sound_speed(cfg["c0"], self.speed(cfg), "the entry speed")
 
     def speed(self, cfg):
         return cfg["V"] if cfg["V"] > 0 else math.sqrt(2.0 * 9.81 * cfg["drop_height"])
+
+    #: the windows of s/D the mean slamming coefficient is also given over
+    windows = ((0.0, 0.02), (0.02, 0.05), (0.05, 0.1))
+
+    def metrics_from(self, cfg):
+        """The rigid hull: s = V t reaches the window's 0.1 D. The elastic ring's extremes have
+        no window (it slows down, and no reference says when they come)."""
+        return 0.1 * cfg["D"] / self.speed(cfg) if self.rigid else 0.0
 
     def build(self, cfg):
         dx, D = cfg["dx"], cfg["D"]
@@ -198,14 +205,22 @@ class CylinderDrop(Scene):
                "crossings": float(series["coupling.csv"]["crossings"][-1]),
                "coupling_share": float(series["coupling.csv"]["coupling_share"][-1]),
                "max_penetration_hc": float(np.max(series["coupling.csv"]["max_penetration_hc"]))}
-        x1 = min(0.1, float(sD[-1]))
+        # the rigid hull's window is 0 < s <= 0.1 D; a shorter run's metrics are NaN (its
+        # window had shrunk to the run without a word: 0.283 over s/D <= 0.0145)
+        nan = math.nan
+        out.update(Cs_mean=nan, Cs_CW_mean=nan, slamming_cw_error_rel=nan, slamming_window_s_D=nan,
+                   Cs_max=nan, **{f"Cs_mean_{a:g}_{b:g}": nan for a, b in self.windows})
+        x1 = 0.1 if self.rigid else min(0.1, float(sD[-1]))
         win = (sD > 0) & (sD <= x1)
-        if win.sum() >= 5 and x1 > 0:
+        if win.sum() >= 5 and x1 > 0 and float(np.asarray(g["t"])[-1]) >= self.metrics_from(cfg) * (1 - 1e-9):
             out["Cs_mean"] = float(np.mean(Cs[win]))
             out["Cs_CW_mean"] = cs_campbell_weynberg_mean(x1)
-            out["slamming_cw_error_rel"] = abs(out["Cs_mean"] / out["Cs_CW_mean"] - 1.0)
+            # the fit is for a constant entry speed: the elastic ring slows down (4.43 -> 0.4-0.8
+            # m/s by 0.02 s), so its Cs (on the initial V) has no reference to be an error against
+            if self.rigid:
+                out["slamming_cw_error_rel"] = abs(out["Cs_mean"] / out["Cs_CW_mean"] - 1.0)
             out["slamming_window_s_D"] = x1
-            for a, b in ((0.0, 0.02), (0.02, 0.05), (0.05, 0.1)):
+            for a, b in self.windows:
                 sel = (sD > a) & (sD <= b)
                 if sel.sum() >= 3:
                     out[f"Cs_mean_{a:g}_{b:g}"] = float(np.mean(Cs[sel]))

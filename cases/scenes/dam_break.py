@@ -36,8 +36,8 @@ from fluid.hydrostatic import initialise
 from fluid.particles import Kind
 from fluid.solver import FluidConfig, FluidSolver
 
-from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
-from ..scene import ConfigError, Param, Scene, check_whole_cells
+from ..fluid_model import FluidModel, check_sound_speed, fluid_config, fluid_params, new_particles
+from ..scene import Param, Scene, check_whole_cells
 
 
 #: Martin & Moyce 1952, n^2 = 2, a = 2.25 in: T = t sqrt(2 g/a) and Z = x_front/a
@@ -64,10 +64,7 @@ class DamBreak(Scene):
         if self.dim == 3:
             lengths["width x a"] = cfg["width"] * a
         check_whole_cells(cfg["dx"], lengths, min_cells=4)
-        u = math.sqrt(2 * 9.81 * 2 * cfg["a"])
-        if cfg["c0"] < 5 * u:
-            raise ConfigError(f"parameter 'c0': value {cfg['c0']!r} m/s is below 5 x the front speed "
-                              f"sqrt(2 g 2a) = {u:.3g} m/s; allowed: c0 >= {5 * u:.3g}")
+        check_sound_speed(cfg["c0"], math.sqrt(2 * 9.81 * 2 * cfg["a"]), "the front speed sqrt(2 g 2a) =")
 
     def geometry(self, cfg, fluid=None):
         """(water, walls, tank length); ``fluid``: the solver's FluidConfig, whose memory check

@@ -19,7 +19,9 @@ escape speed sqrt(2 g 0.14) = 1.66 m/s), alpha = 0.02, delta-SPH 0.1.
 Output: gate_tip.csv (t, dx, dy): displacement of the free end (dx positive downstream).
 Reference (for comparison only; no number is asserted): Antoci et al. 2007 (Comput. Struct.
 85) measured a horizontal tip displacement peaking near 0.04-0.045 m around t = 0.2 s.
-Metrics: tip_dx_max, t_tip_dx_max, tip_dy_min, crossings, coupling_share, substeps.
+Metrics: tip_dx_max, t_tip_dx_max, tip_dy_max (the tip rises as the gate bends: 0.014 m at
+0.116 s at dx = 5 mm), t_tip_dy_max, tip_dy_min (its first sag), each NaN for a run that ends
+before 0.25 s (the experiment's peak near 0.2 s); crossings, coupling_share, substeps.
 Coupling (2026-12-25): sub-cycled, the linearised contact force of coupling/coupled.py had
 its springs' far ends held where the particles were at the window's start, and the gate, which
 moves with its water, received too little impulse: at dx = 5 mm the tip's largest dx was
@@ -42,6 +44,8 @@ with refinement (open: see the README).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from coupling.contact import ContactConfig
@@ -53,7 +57,7 @@ from fluid.hydrostatic import initialise
 from fluid.solver import FluidSolver
 from structure import BeamSection, Material, Structure, StructureMesh
 
-from ..fluid_model import fluid_config, fluid_params, new_particles
+from ..fluid_model import check_sound_speed, fluid_config, fluid_params, new_particles
 from ..scene import ConfigError, Param, Scene
 from .floating_box import CoupledModel
 
@@ -92,9 +96,27 @@ class DamBreakGate(Scene):
                                   f"cell(s) across {name} = {cfg[name]!r} m; allowed: dx <= {name}/4 = "
                                   f"{cfg[name] / 4!r}")
         if cfg["L_gate"] - cfg["clearance"] < 4 * cfg["dx"]:
-            raise ConfigError("parameter 'dx': the gate needs at least 4 elements; allowed: dx <= (L_gate - clearance) / 4")
-        if cfg["L_gate"] >= cfg["Hw"]:
-            raise ConfigError("parameter 'L_gate' must be below the water height 'Hw'")
+            lim = (cfg["L_gate"] - cfg["clearance"]) / 4
+            raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} leaves the gate (L_gate - clearance = "
+                              f"{cfg['L_gate'] - cfg['clearance']:.6g} m) fewer than 4 elements; allowed: "
+                              f"dx <= {lim:.6g}" if lim > 0 else
+                              f"parameter 'clearance': value {cfg['clearance']!r} m leaves no gate below "
+                              f"L_gate = {cfg['L_gate']!r} m; allowed: clearance < L_gate - 4 dx = "
+                              f"{cfg['L_gate'] - 4 * cfg['dx']:.6g}")
+        Hw = round(cfg["Hw"] / cfg["dx"]) * cfg["dx"]  # the column the build makes
+        if cfg["L_gate"] >= Hw:
+            raise ConfigError(f"parameter 'L_gate': value {cfg['L_gate']!r} m is not below the water column's "
+                              f"height {Hw:.6g} m (Hw = {cfg['Hw']!r} rounded to whole spacings); allowed: "
+                              f"L_gate < {Hw:.6g}")
+        check_sound_speed(cfg["c0"], math.sqrt(2 * 9.81 * cfg["Hw"]), "the escape speed sqrt(2 g Hw) =")
+
+    #: the experiment's peak (Antoci et al. 2007: about 0.2 s) and a margin past it
+    t_peak = 0.25
+
+    def metrics_from(self, cfg):
+        """The tip's peak: the experiment has it near 0.2 s (a run to 0.05 s read its largest
+        dx at t_end as the peak)."""
+        return self.t_peak
 
     def build(self, cfg):
         dx, A, Hw, tg = cfg["dx"], cfg["A"], cfg["Hw"], cfg["t_gate"]
@@ -149,9 +171,12 @@ class DamBreakGate(Scene):
             return {}
         g = series["gate_tip.csv"]
         t, dxs, dys = (np.asarray(g[k]) for k in ("t", "dx", "dy"))
-        k = int(np.argmax(dxs))
-        return {"tip_dx_max": float(dxs[k]), "t_tip_dx_max": float(t[k]), "tip_dy_min": float(np.min(dys)),
-                "substeps": float(np.max(series["gauges.csv"]["substeps"])),
+        k, j = int(np.argmax(dxs)), int(np.argmax(dys))
+        tip = {"tip_dx_max": float(dxs[k]), "t_tip_dx_max": float(t[k]), "tip_dy_min": float(np.min(dys)),
+               "tip_dy_max": float(dys[j]), "t_tip_dy_max": float(t[j])}
+        if t[-1] < self.metrics_from(cfg) * (1 - 1e-9):
+            tip = dict.fromkeys(tip, math.nan)
+        return {**tip, "substeps": float(np.max(series["gauges.csv"]["substeps"])),
                 "crossings": float(series["coupling.csv"]["crossings"][-1]),
                 "coupling_share": float(series["coupling.csv"]["coupling_share"][-1])}
 

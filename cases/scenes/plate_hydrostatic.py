@@ -9,8 +9,11 @@ Reference (Fourey et al. 2017; Khayyer et al. 2018): static mid-span deflection 
 plane-strain strip w = q L^4 / (384 D), D = E h^3 / (12 (1 - nu^2)), q = rho g Hw + rho_s g h
 -> -6.86e-5 m. The water starts hydrostatic, the plate undeflected: the plate (mass damping
 ``zeta`` of its dry first mode) and the water column settle on the static state.
-Metrics: deflection_error_rel (mean mid-span deflection over the last half of the run),
-load_error_rel (mean total contact force against rho g Hw L), coupling_share, substeps.
+Metrics: deflection_error_rel (mean mid-span deflection), load_error_rel (mean total contact
+force, averaged over each sample interval, against rho g Hw L), both over the last half of the
+run; the column's acoustic mode, undamped, swings the load by about +-8 % (the side load by
++-45 %) with a period near T_a = 4 Hw / c0 (0.27-0.33 s), so a run shorter than 2 T_a writes
+them as NaN (a run to 0.02 s read 0.127 / 0.174; review helper); coupling_share, substeps.
 ``v_water`` > 0 starts the column moving down onto the plate (the steel-plate strike at the
 real compressibility of water, tests/cases/test_coupled_scenes.py); energy.csv records the
 mechanical energies of both sides (Coupled.energies) for the boundedness checks; gauges.csv
@@ -41,7 +44,7 @@ from fluid.hydrostatic import initialise
 from fluid.solver import FluidSolver
 from structure import BeamSection, Material, Structure, StructureMesh
 
-from ..fluid_model import fluid_config, fluid_params, new_particles
+from ..fluid_model import check_sound_speed, fluid_config, fluid_params, new_particles
 from ..scene import ConfigError, Param, Scene, check_whole_cells
 from .floating_box import CoupledModel
 
@@ -113,6 +116,17 @@ class PlateHydrostatic(Scene):
         if cfg["n_elements"] % 2:
             raise ConfigError(f"parameter 'n_elements': value {cfg['n_elements']!r} puts no node at mid-span "
                               f"(the deflection metric is the mid-span one); allowed: an even number in [2, 400]")
+        check_sound_speed(cfg["c0"], max(math.sqrt(9.81 * cfg["Hw"]), cfg["v_water"]),
+                          "the column's speeds, max(sqrt(g Hw), v_water) =")
+
+    def acoustic_period(self, cfg) -> float:
+        """T_a = 4 Hw / c0: the column's quarter-wave mode (a closed floor, a free top)."""
+        return 4.0 * cfg["Hw"] / cfg["c0"]
+
+    def metrics_from(self, cfg):
+        """The last half of the run holds one period T_a (the means of a shorter window are
+        the swing's, not the static load's)."""
+        return 2.0 * self.acoustic_period(cfg)
 
     def build(self, cfg):
         dx, L, Hw = cfg["dx"], cfg["L"], cfg["Hw"]
@@ -182,17 +196,24 @@ class PlateHydrostatic(Scene):
             return {}
         g = series["gauges.csv"]
         t = np.asarray(g["t"])
-        late = t >= 0.5 * t[-1]
+        # the last half; a run shorter than metrics_from (the half holds less than one swing
+        # of the acoustic mode) writes NaN
+        late = t >= 0.5 * t[-1] if t[-1] >= self.metrics_from(cfg) * (1 - 1e-9) else np.zeros(t.size, dtype=bool)
         w_ref = plate_deflection_ref(cfg["L"], cfg["Hw"], cfg["h"], cfg["E"], cfg["nu"], cfg["rho_s"])
-        w = float(np.mean(np.asarray(g["w_mid"])[late]))
+
+        def mean(col):
+            # trapezoidal time mean over the window (the samples need not be evenly spaced)
+            tl, y = t[late], np.asarray(g[col])[late]
+            return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(tl)) / (tl[-1] - tl[0])) if tl.size > 1 else math.nan
+        w = mean("w_mid")
         load_ref = 1000.0 * 9.81 * cfg["Hw"] * cfg["L"]
-        load = float(np.mean(np.asarray(g["load"])[late]))
+        load = mean("load_mean")  # the impulse over each sample interval: no contact chatter
         out = {}
         if "load_left" in g:
             # hydrostatic side load rho g H^2 / 2 on the fixed left wall (at x = 0; H from the area)
             H = cfg["Hw"] * cfg["L"] / np.asarray(g["x_right"])[late]
-            side_ref = float(np.mean(0.5 * 1000.0 * 9.81 * H ** 2))
-            out["side_load_error_rel"] = abs(float(np.mean(np.asarray(g["load_left"])[late])) / side_ref - 1.0)
+            side_ref = float(np.mean(0.5 * 1000.0 * 9.81 * H ** 2)) if late.any() else math.nan
+            out["side_load_error_rel"] = abs(mean("load_left") / side_ref - 1.0)
         return {"deflection": w, "deflection_ref": w_ref, "deflection_error_rel": abs(w / w_ref - 1.0),
                 "load_error_rel": abs(load / load_ref - 1.0), **out,
                 "substeps": float(np.max(g["substeps"])),

@@ -9,7 +9,8 @@ Run: released with the radial velocity v_r = V (cos 2 theta + cos 3 theta), free
 undamped. The modal coordinates q_n(t) = sum_i u_r,i cos(n theta_i) give the frequencies of
 the modes n = 2, 3 by FFT.
 Reference (validation.md section 4): omega_n = sqrt(E I / (rho A R^4)) n (n^2 - 1) / sqrt(n^2 + 1).
-Metrics: mode2_error_rel, mode3_error_rel (FFT), mode2_eig_error_rel, mode3_eig_error_rel
+Metrics: mode2_error_rel, mode3_error_rel (FFT; NaN where the run holds fewer than 5 periods
+of the mode), mode2_eig_error_rel, mode3_eig_error_rel
 (eigenvalues of K and the lumped M), stable_dt [s] at this element size, element_size [m].
 Gauges: vertical diameter change (the water-entry output) and the outer-fibre stress of the
 bottom element.
@@ -21,9 +22,9 @@ import math
 import numpy as np
 
 from structure import BeamSection, Material, Structure, StructureMesh
-from structure.analysis import resample_uniform, ring_omega, spectral_peak
+from structure.analysis import record_frequency, ring_omega
 
-from ..scene import Param, Scene
+from ..scene import ConfigError, Param, Scene
 from .cantilever import StructureModel
 
 
@@ -50,11 +51,29 @@ class RingScene(Scene):
     report_values = (58, 116, 232)
     report_overrides = {"output_dt": 0.0}
 
+    #: periods of a mode its FFT needs, and the band about the reference (record_frequency)
+    periods = 5.0
+    band = (0.7, 1.3)
+
     def check(self, cfg):
         if cfg["wall"] >= 0.25 * cfg["D"]:
-            from ..scene import ConfigError
             raise ConfigError(f"parameter 'wall': value {cfg['wall']!r} is not thin against D = {cfg['D']!r}; "
                               f"allowed: wall < D/4 = {0.25 * cfg['D']!r}")
+        f3 = self.frequency(3, cfg)
+        dt_max = 0.5 / (self.band[1] * f3)
+        if cfg["sample_dt"] > dt_max:
+            raise ConfigError(f"parameter 'sample_dt': value {cfg['sample_dt']!r} s samples mode 3 ({f3:.6g} Hz) "
+                              f"below the Nyquist rate of its band; allowed: sample_dt <= {dt_max:.6g} s (0: "
+                              f"every step)")
+
+    def frequency(self, n, cfg) -> float:
+        """The reference frequency [Hz] of mode n (module docstring)."""
+        R, sec = self.geometry(cfg)
+        return ring_omega(n, R, sec.E_eff, sec.I, cfg["rho"], sec.A) / (2 * math.pi)
+
+    def metrics_from(self, cfg):
+        """5 periods of mode 2, the slower of the two FFT modes."""
+        return self.periods / self.frequency(2, cfg)
 
     def geometry(self, cfg):
         R = 0.5 * (cfg["D"] - cfg["wall"])
@@ -100,12 +119,8 @@ class RingScene(Scene):
         t = np.asarray(g["t"])
         for k in (2, 3):
             f = w[k] / (2 * math.pi)
-            try:
-                dt_s, qu = resample_uniform(t, g[f"q{k}"])
-                fk = spectral_peak(qu, dt_s, 0.7 * f, 1.3 * f)
-                out[f"mode{k}_error_rel"] = abs(fk / f - 1.0)
-            except ValueError:
-                out[f"mode{k}_error_rel"] = math.nan
+            fk = record_frequency(t, g[f"q{k}"], f, *self.band, self.periods)
+            out[f"mode{k}_error_rel"] = abs(fk / f - 1.0)
         return out
 
 

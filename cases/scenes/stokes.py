@@ -146,7 +146,7 @@ from fluid.stokes import StokesError, StokesWave
 from fluid.wavemaker import WaveMaker, developed_start, quiet_ramp_time, twin_ramp_range, twin_ramp_times
 from structure import BeamSection, Material, Structure, StructureMesh
 
-from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
+from ..fluid_model import FluidModel, check_sound_speed, fluid_config, fluid_params, new_particles
 from ..scene import ConfigError, Param, Scene, check_whole_cells
 from .floating_box import CoupledModel
 
@@ -263,10 +263,7 @@ class StokesScene(Scene):
         self._check_ramp(cfg, wave)
         A1s, _, B2s, _, _, Us = wave.orbit_coefficients(0.0)[:, 0]
         u = wave.sigma * (A1s + 2.0 * abs(B2s)) + Us  # the fastest particle of the theory's wave
-        if cfg["c0"] < 5.0 * u:  # the threshold of the dam break's check
-            raise ConfigError(f"parameter 'c0': value {cfg['c0']!r} m/s is below 5 x the wave's fastest "
-                              f"flow, a sigma + U_s = {u:.3g} m/s at the crest (weak compressibility asks "
-                              f"c0 >= 10 x it); allowed: c0 >= {5.0 * u:.3g}")
+        check_sound_speed(cfg["c0"], u, "the wave's fastest flow at the crest, a sigma + U_s =")
         if cfg["floor"] == "faces":
             # the face chain spans [-L, 2L] and drifts with the floor's Stokes drift; the water
             # in [0, L) must stay over it (a chain cannot wrap round the periodic box)

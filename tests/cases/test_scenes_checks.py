@@ -59,3 +59,56 @@ def test_coupled_particle_frames_have_the_fluid_fields():
     assert np.array_equal(pc.point_data["density"], P.rho[:n])
     assert np.array_equal(pc.point_data["gid"], P.gid[:n])
     assert {pc.point_data[k].dtype for k in ("kind", "gid")} == {np.dtype(np.int32), np.dtype(np.int64)}
+
+
+@pytest.mark.parametrize("name, over, words", [
+    # the FFT modes need their band sampled above its Nyquist rate (review helper: 0.261 / 0.328
+    # errors from aliasing, no word)
+    ("cantilever", {"sample_dt": 0.006}, r"'sample_dt': value 0\.006 s samples mode 2 .*allowed: sample_dt <= 0\.00367"),
+    ("ring", {"sample_dt": 0.0025}, r"'sample_dt': value 0\.0025 s samples mode 3 .*allowed: sample_dt <= 0\.00150"),
+    # a free window shorter than 5 periods of mode 1 gives no frequency
+    ("cantilever", {"t_free": 0.2}, r"'t_free': value 0\.2 s holds fewer than 5 periods .*t_free >= 0\.299"),
+    # c0 against the flow: the scenes share one threshold (fluid_model.check_sound_speed)
+    ("dam-break-gate", {"c0": 1.0}, r"'c0': value 1\.0 m/s is below 5 x the escape speed .*allowed: c0 >= 8\.29"),
+    ("plate-hydrostatic", {"c0": 1.0}, r"'c0': value 1\.0 m/s is below 5 x the column's speeds"),
+    ("plate-hydrostatic", {"v_water": 50.0}, r"'c0': value 30\.0 m/s .* = 50 m/s .*allowed: c0 >= 250"),
+    # the gate's refusals name the value and the bound (the built column, Hw in whole spacings)
+    ("dam-break-gate", {"dx": 0.0125, "L_gate": 0.139}, r"'L_gate': value 0\.139 m .*height 0\.1375 m"),
+    ("dam-break-gate", {"dx": 0.02}, r"'dx': value 0\.02 leaves the gate .* fewer than 4 elements; allowed: dx <= 0\.0195"),
+])
+def test_scene_refuses_what_its_metrics_cannot_use(name, over, words):
+    with pytest.raises(ConfigError, match=words):
+        get(name).resolve(over)
+
+
+@pytest.mark.parametrize("name, over, keys", [
+    ("cantilever", {"t_end": 1.21, "n_elements": 4}, ["deflection_error_rel"]),
+    ("cantilever", {"t_free": 0.6, "t_end": 0.03, "n_elements": 4},
+     ["deflection_error_rel", "freq1_error_rel", "freq2_error_rel"]),
+    ("ring", {"t_end": 0.008, "n_elements": 58}, ["mode2_error_rel"]),
+])
+def test_a_short_structure_run_writes_nan_and_says_so(name, over, keys, tmp_path):
+    """A run that ends before the metrics' window (Scene.metrics_from) writes them as NaN and
+    says so in summary.json (review helper: a cantilever to 1.21 s, 0.01 s of damping, read
+    0.668; half a period of mode 1 0.873; a ring to 0.008 s 0.258; each without a word)."""
+    from cases.runner import run
+    s = run(get(name), dict(over, output_dt=0.0, progress_s=0.0), tmp_path, quiet=True)
+    assert s["status"] == "completed"
+    assert "ends before" in s["message"]
+    for k in keys:
+        assert s["metrics"][k] is None or np.isnan(s["metrics"][k]), (k, s["metrics"][k])
+
+
+def test_short_coupled_runs_write_nan(tmp_path):
+    """The same for the coupled scenes whose metrics need a window: the plate's acoustic
+    period, the rigid hull's s = 0.1 D, the gate's peak (a gate run to 0.05 s read its t_end
+    as the peak time)."""
+    from cases.runner import run
+    cases = [("plate-hydrostatic", {"dx": 0.1, "t_end": 0.02}, ["deflection_error_rel", "load_error_rel"]),
+             ("cylinder-drop-rigid", {"dx": 0.0164, "t_end": 0.001}, ["slamming_cw_error_rel", "Cs_mean"]),
+             ("dam-break-gate", {"dx": 0.005, "t_end": 0.01}, ["tip_dx_max", "t_tip_dx_max", "tip_dy_max"])]
+    for name, over, keys in cases:
+        s = run(get(name), dict(over, output_dt=0.0, progress_s=0.0), tmp_path / name, quiet=True)
+        assert s["status"] == "completed" and "ends before" in s["message"], name
+        for k in keys:
+            assert s["metrics"][k] is None or np.isnan(s["metrics"][k]), (name, k, s["metrics"][k])

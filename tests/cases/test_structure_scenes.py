@@ -43,7 +43,7 @@ def test_cantilever_short_run(tmp_path):
 
 
 def test_ring_short_run_and_few_steps(tmp_path):
-    s = run(registry()["ring"], {"n_elements": 58, "t_end": 0.05, "output_dt": 0.0}, tmp_path / "a", quiet=True)
+    s = run(registry()["ring"], {"n_elements": 58, "t_end": 0.056, "output_dt": 0.0}, tmp_path / "a", quiet=True)
     m = s["metrics"]
     assert m["mode2_error_rel"] < 2e-2 and m["mode3_error_rel"] < 2e-2
     assert m["mode2_eig_error_rel"] < 2e-2 and m["mode3_eig_error_rel"] < 2e-2
