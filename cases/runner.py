@@ -164,8 +164,16 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     code = code_digest()  # the sources as the run starts (an edit during a long run is not its code)
     progress = Progress(cfg["t_end"], 0.0 if quiet or not root else cfg["progress_s"])
     progress.building(scene.name)
+    # a continuation sums as the run it continues: canonical (rank-count independent) if that
+    # run was (a continued --canonical run without the flag agreed to round-off only, silently)
+    as_saved = state is not None and "r_canonical" in state and bool(state["r_canonical"])
     try:
-        model = scene.build(cfg)
+        if as_saved:
+            from fluid.parallel import canonical_sums
+            with canonical_sums():
+                model = scene.build(cfg)
+        else:
+            model = scene.build(cfg)
     except MemoryError as exc:  # the solvers' size check, or numpy refusing an allocation
         raise ConfigError(f"scene '{scene.name}' with these parameters does not fit in memory: "
                           f"{exc or 'out of memory while building'}") from None
@@ -189,6 +197,12 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             _remove_earlier_run(out, earlier, keep=Path(restart) if restart is not None else None)
         output.write_json(out / "config.json", config)
     threads = numba.get_num_threads()  # the symmetric pair loops' bits depend on it
+    if state is not None and "r_canonical" in state and _fluid(model) is not None:
+        if as_saved:
+            progress.note(f"{scene.name}: continued with canonical sums, as the saved run (--canonical)")
+        elif _canonical(model):
+            progress.note(f"{scene.name}: continued with --canonical, the saved run without: the run agrees "
+                          f"with the uninterrupted one to round-off, not bit for bit")
     if state is not None and "r_threads" in state and int(state["r_threads"]) != threads and _fluid(model) is not None \
             and not _canonical(model):
         progress.note(f"{scene.name}: continued on {threads} numba thread(s), saved on {int(state['r_threads'])}: "
@@ -245,6 +259,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         st["r_next"] = np.array([next_sample, next_frame, next_restart])
         st["r_clock"] = np.array([float(model.t), float(model.steps)])  # checked before a continuation's build
         st["r_threads"] = np.array(threads)
+        st["r_canonical"] = np.array(_canonical(model))
         st["r_config"] = np.array(json.dumps(config, default=output._jsonable))
         st["r_series"] = np.array(json.dumps({n: {c: v for c, v in s.data.items()} for n, s in series.items()}))
         st["r_pvd"] = np.array(json.dumps({n: p.entries for n, p in pvd.items()}))

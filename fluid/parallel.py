@@ -61,6 +61,22 @@ def canonical_default() -> bool:
     return os.environ.get("FLUID_CANONICAL", "0").strip() == "1"
 
 
+@contextlib.contextmanager
+def canonical_sums():
+    """Within: canonical_default() is True (a continuation of a canonical run builds its
+    solvers canonical, as the saved run's); the environment as it was afterwards."""
+    import os
+    old = os.environ.get("FLUID_CANONICAL")
+    os.environ["FLUID_CANONICAL"] = "1"
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ["FLUID_CANONICAL"]
+        else:
+            os.environ["FLUID_CANONICAL"] = old
+
+
 def default_comm():
     """COMM_WORLD when this process runs under mpiexec with more than one rank, else None."""
     import os

@@ -132,7 +132,10 @@ def test_coupled_restart_bit_for_bit(tmp_path):
         if name == "coupling.csv":
             a, b = a[:, :-1], b[:, :-1]          # last column: coupling_share (wall time)
         assert a.shape == b.shape and np.array_equal(a, b), name
-    assert cont["metrics"]["deflection"] == full["metrics"]["deflection"]
+    for k, v in full["metrics"].items():  # (0.1 s is short of the plate's window: NaN, alike)
+        if k != "coupling_share":
+            w = cont["metrics"][k]
+            assert w == v or (np.isnan(w) and np.isnan(v)), k
 
 
 def test_coupled_restart_refused_under_mpi(tmp_path):

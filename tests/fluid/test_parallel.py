@@ -226,6 +226,16 @@ def test_cli_run_on_two_ranks_matches_serial(tmp_path):
     sc = json.loads((tmp_path / "one" / "summary.json").read_text())
     assert sc["canonical"] is True and sc["ranks"] == 1 and sc["metrics"] == sp["metrics"]
     assert (tmp_path / "one" / "front.csv").read_bytes() == (tmp_path / "par" / "front.csv").read_bytes()
+    # a continuation of the canonical run sums canonically without the flag (review helper: it
+    # went on with the symmetric sums, round-off from the uninterrupted run, and said nothing)
+    (tmp_path / "cont").mkdir()
+    (tmp_path / "cont" / "restart.npz").write_bytes((tmp_path / "one" / "restart.npz").read_bytes())
+    c = subprocess.run([sys.executable, "-m", "cases", "run", "dam-break", "--restart",
+                        tmp_path / "cont" / "restart.npz", "--t-end", "0.035", "--set", "progress_s=1"],
+                       cwd=ROOT, env=env(), capture_output=True, text=True, timeout=120)
+    assert c.returncode == 0, c.stderr
+    assert "continued with canonical sums, as the saved run" in c.stdout + c.stderr
+    assert json.loads((tmp_path / "cont" / "summary.json").read_text())["canonical"] is True
 
 
 def test_gauges_across_ranks_match_serial(tmp_path):
