@@ -378,7 +378,9 @@ class Structure:
         body. Mass, CG and inertia default to the lumped masses of those nodes (computed at
         finalize); a given mass replaces theirs (gravity acts on the body as mass * g at
         the CG; with no nodal mass, give ``cg`` or ``ref_node``, and ``inertia``), and the
-        inertia from the nodes is then scaled by mass / (their mass). Nodes of a body may not
+        inertia from the nodes is then scaled by mass / (their mass). The CG: ``cg``; else
+        ``ref_node`` where mass and inertia are both given or the nodes carry no mass; else the
+        centre of the nodes' masses, where a ``ref_node`` given must lie. Nodes of a body may not
         be fixed or prescribed. ``omega``: initial angular velocity (space axes; scalar in
         2D). Returns the body's specification; the :class:`RigidBody` objects are ``rigid_bodies`` after
         ``finalize()``, in the order added. Elements with all nodes in one body are dropped
@@ -545,12 +547,23 @@ class Structure:
                 raise StructureInputError(f"{own}: field 'mass' = None and its nodes carry no mass; give "
                                           f"'mass' (> 0) or add elements / point masses to the nodes")
         X = self.X0[nodes]
+        explicit = spec["mass"] is not None and spec["inertia"] is not None
         if spec["cg"] is not None:
             cg = self._vector(own, "cg", spec["cg"], d)
-        elif spec["ref_node"] is not None:
+        elif spec["ref_node"] is not None and (explicit or not mi.sum() > 0.0):
             cg = self.X0[int(spec["ref_node"])]
         elif mi.sum() > 0.0:
             cg = (mi[:, None] * X).sum(axis=0) / mi.sum()
+            r = spec["ref_node"]
+            size = float(np.ptp(X, axis=0).max()) if len(X) > 1 else 0.0
+            if r is not None and np.linalg.norm(self.X0[int(r)] - cg) > 1e-9 * max(size, 1e-300):
+                # the mass distribution (and the inertia taken from it) is about its own centroid:
+                # a CG put at ref_node instead made the body turn about the wrong point, silently
+                raise StructureInputError(
+                    f"{own}: field 'ref_node' = {int(r)} lies at {self.X0[int(r)].tolist()}, not at the centre "
+                    f"{cg.tolist()} of the masses of its nodes, which give the body's mass or inertia; allowed: "
+                    f"a ref_node at that centre, 'cg' given, or 'mass' and 'inertia' both given (the CG then "
+                    f"at ref_node)")
         else:
             raise StructureInputError(f"{own}: field 'cg' = None and its nodes carry no mass to place the "
                                       f"centre of gravity; give 'cg' ({d} coordinates) or 'ref_node'")

@@ -322,3 +322,23 @@ def test_a_prescription_of_the_wrong_length_is_named():
     s.finalize()
     with pytest.raises(StructureInputError, match=r"fn\(.*\) = \[0.0, 0.0, 0.0\]; allowed: a scalar or 2 values"):
         s.advance()
+
+
+def test_rigid_body_ref_node_off_its_nodes_mass_centre_is_refused():
+    """A body whose mass and inertia come from its nodes has its CG at their mass centre; a
+    ref_node elsewhere made that node the CG without a word (the body then turned about it)."""
+    s = Structure(StructureMesh.line(4, 1.0))
+    s.add_beams(BeamSection.rectangle(Material(210e9, 0.3, 7850.0), 0.02, 0.02))
+    s.add_rigid_body([2, 3, 4], ref_node=2)
+    with pytest.raises(StructureInputError, match=r"'ref_node' = 2 lies at \[0\.5, 0\.0\], not at the centre"):
+        s.finalize()
+    s = Structure(StructureMesh.line(4, 1.0))
+    s.add_beams(BeamSection.rectangle(Material(210e9, 0.3, 7850.0), 0.02, 0.02))
+    s.add_rigid_body([2, 3, 4], ref_node=2, mass=5.0, inertia=0.1)  # an explicit body: CG at ref_node
+    s.finalize()
+    assert np.allclose(s.rigid_bodies[0].x, [0.5, 0.0])
+    s = Structure(StructureMesh.line(4, 1.0))
+    s.add_beams(BeamSection.rectangle(Material(210e9, 0.3, 7850.0), 0.02, 0.02))
+    s.add_rigid_body([1, 2, 3], ref_node=2)  # at the centre of equal nodal masses
+    s.finalize()
+    assert np.allclose(s.rigid_bodies[0].x, [0.5, 0.0])
