@@ -10,7 +10,8 @@ omega_n = (beta_n L)^2 sqrt(E I / (rho A L^4)), beta L = 1.87510, 4.69409.
 Metrics: deflection_error_rel (settled tip; NaN with zeta = 0, or where the run ends before
 t_free + 10 / sigma, sigma the slowest decay rate of the damped modes: the tip within about
 5e-5 of its rest), freq1_error_rel / freq2_error_rel (FFT of the tip motion during the free
-phase; NaN where it holds fewer than 5 periods of the mode), and the same frequencies from
+phase; NaN where it holds fewer than 5 periods of the mode: t_free >= 5 periods of mode 1,
+0.30 s here), and the same frequencies from
 the eigenvalues of K and the lumped M (freq1_eig_error_rel, freq2_eig_error_rel).
 Dimensions (chosen): 1 m x 20 mm x 20 mm steel, P = 10 N (tip deflection L/1000: linear).
 
@@ -115,13 +116,7 @@ class CantileverScene(Scene):
         if cfg["P"] == 0.0:
             raise ConfigError("parameter 'P': value 0.0 gives nothing to measure; allowed: a nonzero force in "
                               "[-1e9, 1e9]")
-        _, w, _ = self.references(cfg)
-        f1, f2 = (wk / (2 * math.pi) for wk in w)
-        t_min = self.periods / f1
-        if 0.0 < cfg["t_free"] < t_min:
-            raise ConfigError(f"parameter 't_free': value {cfg['t_free']!r} s holds fewer than {self.periods:g} "
-                              f"periods of mode 1 ({f1:.6g} Hz) for its FFT; allowed: 0 (no free vibration) "
-                              f"or t_free >= {t_min:.6g} s")
+        f2 = self.references(cfg)[1][1] / (2 * math.pi)
         dt_max = 0.5 / (self.bands[1][1] * f2)
         if cfg["sample_dt"] > dt_max:
             raise ConfigError(f"parameter 'sample_dt': value {cfg['sample_dt']!r} s samples mode 2 ({f2:.6g} Hz) "
@@ -138,11 +133,11 @@ class CantileverScene(Scene):
 
     def metrics_from(self, cfg):
         """The settled deflection's t_free + 10 / sigma (with zeta > 0); the free window's 5
-        periods of mode 1 (with t_free > 0)."""
+        periods of mode 1 (where t_free holds them: a shorter free phase gives NaN frequencies
+        at any t_end)."""
         need = cfg["t_free"] + self._settle(cfg) if cfg["zeta"] > 0 else 0.0
-        if cfg["t_free"] > 0:
-            need = max(need, self.periods * 2 * math.pi / self.references(cfg)[1][0])
-        return need
+        T5 = self.periods * 2 * math.pi / self.references(cfg)[1][0]
+        return max(need, T5) if cfg["t_free"] >= T5 else need
 
     def section(self, cfg):
         return BeamSection.rectangle(Material(cfg["E"], cfg["nu"], cfg["rho"]), cfg["b"], cfg["h"])

@@ -66,8 +66,6 @@ def test_coupled_particle_frames_have_the_fluid_fields():
     # errors from aliasing, no word)
     ("cantilever", {"sample_dt": 0.006}, r"'sample_dt': value 0\.006 s samples mode 2 .*allowed: sample_dt <= 0\.00367"),
     ("ring", {"sample_dt": 0.0025}, r"'sample_dt': value 0\.0025 s samples mode 3 .*allowed: sample_dt <= 0\.00150"),
-    # a free window shorter than 5 periods of mode 1 gives no frequency
-    ("cantilever", {"t_free": 0.2}, r"'t_free': value 0\.2 s holds fewer than 5 periods .*t_free >= 0\.299"),
     # c0 against the flow: the scenes share one threshold (fluid_model.check_sound_speed)
     ("dam-break-gate", {"c0": 1.0}, r"'c0': value 1\.0 m/s is below 5 x the escape speed .*allowed: c0 >= 8\.29"),
     ("plate-hydrostatic", {"c0": 1.0}, r"'c0': value 1\.0 m/s is below 5 x the column's speeds"),
@@ -112,3 +110,18 @@ def test_short_coupled_runs_write_nan(tmp_path):
         assert s["status"] == "completed" and "ends before" in s["message"], name
         for k in keys:
             assert s["metrics"][k] is None or np.isnan(s["metrics"][k]), (name, k, s["metrics"][k])
+
+
+def test_cantilever_free_phase_too_short_for_its_fft():
+    """t_free under 5 periods of mode 1 (0.30 s): freq1 is NaN at any t_end (half a period
+    read an 87 % error); mode 2 (21 periods in 0.2 s) and the settled deflection are still
+    measured (one mode's failure blanked both before)."""
+    from cases.runner import run
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        s = run(get("cantilever"), {"n_elements": 4, "t_free": 0.2, "t_end": 0.35, "output_dt": 0.0,
+                                    "progress_s": 0.0}, d, quiet=True)
+    m = s["metrics"]
+    assert np.isnan(m["freq1_error_rel"])
+    assert abs(m["freq2_error_rel"] - m["freq2_eig_error_rel"]) < 2e-3
+    assert m["deflection_error_rel"] < 1e-2 and s["message"] == ""

@@ -70,7 +70,11 @@ def test_mpi_two_ranks_sample_the_moving_structure(runs, name):
     m1, m2 = s1["metrics"], s2["metrics"]
     assert sorted(m1) == sorted(m2)
     for k in m1:
-        if k not in TIMING:
+        if k in TIMING:
+            continue
+        if m1[k] is None or m2[k] is None:  # NaN (null): a run short of the scene's metrics window
+            assert m1[k] is None and m2[k] is None, f"metric {k}: serial {m1[k]} vs -n 2 {m2[k]}"
+        else:
             assert_same(m1[k], m2[k], f"metric {k}")
     # the structure-derived samples moved away from the built (initial) state
     g = c2["gauges.csv"]
