@@ -4,14 +4,19 @@ Gauges are points, not particles: they exert no force and take no part in the SP
 
 * Pressure gauge at x_g with radius r_g (kernel support, h_g = r_g / 2):
       p_g = sum_j p_j W(x_g - x_j, h_g) V_j / sum_j W(x_g - x_j, h_g) V_j,   V_j = m_j / rho_j
-  over fluid and boundary rows (the Shepard-normalised kernel average). The point is fixed, or
-  follows a prescribed path ``path(t) -> (3,)``.
+  over fluid and boundary rows (the Shepard-normalised kernel average); a gauge with no fluid
+  row within its radius reads 0 (the air's, gauge pressure): the wall rows alone keep the
+  density the water left them, or the hydrostatic start's, and are no reading. The point is
+  fixed, or follows a prescribed path ``path(t) -> (3,)``.
 * Level gauge from a base point along a unit direction: the fill
       f(s) = sum_j V_j W(x(s) - x_j, h),  x(s) = base + s * direction,
-  over fluid rows is ~1 inside the liquid and 1/2 at a free surface; the gauge reports the
-  largest s where f crosses 1/2: f sampled every h/4 along the line, the last crossing's
-  interval split into 16 three times over (each split one vectorised evaluation; the interval
-  shrinks to h/4 / 4096), then f interpolated linearly in the last sub-interval.
+  over fluid rows is ~1 inside the liquid and 1/2 at a free surface; the gauge reports the s
+  where f first falls below 1/2 above the first wet point of the line (the end of the wet run
+  from the base: a splash or a droplet above the surface is not the level; the largest
+  crossing, taken before, read a 2 x 2 droplet 0.1 m above still water as the level): f
+  sampled every h/4 along the line, that crossing's interval split into 16 three times over
+  (each split one vectorised evaluation; the interval shrinks to h/4 / 4096), then f
+  interpolated linearly in the last sub-interval.
 """
 from __future__ import annotations
 
@@ -32,14 +37,16 @@ LEVEL_SPLITS, LEVEL_PARTS = 3, 16  # a level gauge's crossing interval split 3 t
 
 
 @njit(cache=True)
-def _gauge_sums(q, start, rows, x, p, m, rho, kind, n_rows, kernel_id, h, s, fill_mode, num, den):
+def _gauge_sums(q, start, rows, x, p, m, rho, kind, n_rows, kernel_id, h, s, fill_mode, num, den, wet):
     """Per point g, sums over the rows j < n_rows of its list: pressure gauge (fill_mode False,
-    rows not GAUGE) num = sum p_j W V_j, den = sum W V_j; fill (FLUID rows) num = sum W V_j.
-    Partial sums, so that they can also be added over MPI ranks (parallel.py)."""
+    rows not GAUGE) num = sum p_j W V_j, den = sum W V_j; fill (FLUID rows) num = sum W V_j;
+    wet = sum W V_j over the FLUID rows in both. Partial sums, so that they can also be added
+    over MPI ranks (parallel.py)."""
     inv_h = 1.0 / h
     for g in range(q.shape[0]):
         a = 0.0
         b = 0.0
+        c = 0.0
         for k in range(start[g], start[g + 1]):
             j = rows[k]
             if j >= n_rows:
@@ -55,8 +62,11 @@ def _gauge_sums(q, start, rows, x, p, m, rho, kind, n_rows, kernel_id, h, s, fil
             wj = w(kernel_id, math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) * inv_h, s) * m[j] / rho[j]
             a += wj if fill_mode else p[j] * wj
             b += wj
+            if kind[j] == FLUID:
+                c += wj
         num[g] = a
         den[g] = b
+        wet[g] = c
 
 
 def _point(name: str, p) -> np.ndarray:
@@ -182,17 +192,20 @@ class Gauges:
         pts = np.ascontiguousarray(pts, dtype=np.float64).reshape(-1, 3)
         num = np.zeros(pts.shape[0])
         den = np.zeros(pts.shape[0])
+        wet = np.zeros(pts.shape[0])
         a = np.empty(pts.shape[0])
         b = np.empty(pts.shape[0])
+        c = np.empty(pts.shape[0])
         s = sigma(self.kernel_id, self.dim, h)
         for S in shifts:
             q = pts + S
             start, rows = search.query_points(q, radius, P.x, xs)
             _gauge_sums(q, start, rows, P.x, P.p, P.m, P.rho, P.kind, n_rows, self.kernel_id, h,
-                        s, fill_mode, a, b)
+                        s, fill_mode, a, b, c)
             num += a
             den += b
-        return num, den
+            wet += c
+        return num, den, wet
 
     def sample(self, P, search, t: float, reduce=None, n_rows=None) -> dict[str, float]:
         """Every gauge's value. ``reduce`` sums partial sums over processes (default: none)
@@ -214,14 +227,15 @@ class Gauges:
         xs = search.gather(P.x)
         if self.pressure:
             q = _wrap(self.points(t), periodic)
-            nd = np.zeros(2 * len(self.pressure))
+            nd = np.zeros(3 * len(self.pressure))
             for k, (g, qg) in enumerate(zip(self.pressure, q)):
-                num, den = self._sums(qg[None, :], g.radius, 0.5 * g.radius, False, P, search,
-                                      xs, *mode(g.radius))
-                nd[2 * k], nd[2 * k + 1] = num[0], den[0]
+                num, den, wet = self._sums(qg[None, :], g.radius, 0.5 * g.radius, False, P, search,
+                                           xs, *mode(g.radius))
+                nd[3 * k], nd[3 * k + 1], nd[3 * k + 2] = num[0], den[0], wet[0]
             nd = reduce(nd)
             for k, g in enumerate(self.pressure):
-                out[g.name] = float(nd[2 * k] / nd[2 * k + 1]) if nd[2 * k + 1] > 0 else 0.0
+                # no fluid within the radius: the air's 0, not the wall rows' leftover pressure
+                out[g.name] = float(nd[3 * k] / nd[3 * k + 1]) if nd[3 * k + 2] > 0 else 0.0
         fill = lambda pts: reduce(self._sums(_wrap(pts, periodic), 2.0 * self.h, self.h, True,
                                              P, search, xs, *mode(2.0 * self.h))[0])
         for g in self.level:
@@ -229,7 +243,7 @@ class Gauges:
         return out
 
     def level_of(self, g: LevelGauge, fill) -> float:
-        """Largest s on the gauge's line where fill(points) crosses 1/2 (module docstring).
+        """The s on the gauge's line where fill(points) first falls below 1/2 (module docstring).
 
         Each call of ``fill`` is one neighbour query and one kernel sum (a collective under
         MPI), so the search makes few calls with many points: 4 here, against 31 of a
@@ -241,10 +255,11 @@ class Gauges:
         s = np.linspace(0.0, g.length, ns)
         f = fill(base + s[:, None] * d)
         for split in range(LEVEL_SPLITS + 1):
+            # the end of the first wet run (on a split interval: its one crossing)
             cross = np.nonzero((f[:-1] >= 0.5) & (f[1:] < 0.5))[0]
             if len(cross) == 0:  # only on the first line: a split interval keeps its crossing
                 return float("nan") if f.max() < 0.5 else float(g.length)
-            k = cross[-1]
+            k = cross[0]
             if split == LEVEL_SPLITS:
                 fa, fb = f[k], f[k + 1]
                 return float(s[k] + (fa - 0.5) / (fa - fb) * (s[k + 1] - s[k]))

@@ -458,7 +458,7 @@ def orbit_coef(z0, a, k, sigma, q):
     """
     e = math.exp(k * z0)
     e2 = e * e
-    qe = q / e
+    qe = q / e if q != 0.0 else 0.0  # a label so deep that e underflows (k |z0| > 745)
     qe2 = qe * qe
     omq = 1.0 - q
     inv_sh2 = 4.0 * q / (omq * omq)

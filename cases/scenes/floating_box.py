@@ -52,8 +52,9 @@ import numpy as np
 from coupling.contact import ContactConfig
 from coupling.coupled import Coupled
 from coupling.transport import make_transport
-from fluid.eos import EOS, hydrostatic_density
+from fluid.eos import EOS
 from fluid.geometry import box_walls, lattice
+from fluid.hydrostatic import initialise
 from fluid.solver import FluidSolver
 from numba import njit
 from structure import Structure, StructureMesh
@@ -307,10 +308,8 @@ class FloatingBox(Scene):
         water = water[~inside]
         walls = box_walls((0, 0), (W, H + Hb + 0.1), dx, 2, cfg["layers"])
         P = new_particles(water, walls)
-        n = P.n_local
-        depth = np.maximum(H - P.x[:n, 1], 0.0)
-        P.rho[:n] = hydrostatic_density(depth, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma)
-        P.m[:n] = P.rho[:n] * dx ** 2
+        # the water under the box (its faces are not boundary rows) below the open surface
+        initialise(P, dx, fc.up, fc.g, EOS[fc.eos], fc.rho0, fc.c0, fc.gamma, 2, surface=H)
         pad = cfg["layers"] * dx   # the wall layers lie outside [0, W] x [0, ...]
         fc.domain = ((-0.5 * W - pad, -0.5 * H - pad, -1.0), (1.5 * W + pad, 3.0 * H + Hb, 1.0))
         solver = FluidSolver(fc, P)

@@ -188,7 +188,8 @@ class StokesScene(Scene):
                   "water_depth (> depth)"),
             Param("amplitude_dispersion", True, "deep water: drive and start the wave at Stokes' "
                   "third-order frequency sqrt(g k)(1 + (ka)^2/2) (T 1.5 % shorter here); false: "
-                  "the linear one (2.6 % higher waves, fluid/wavemaker.py)"),
+                  "the linear one (2.6 % higher waves, fluid/wavemaker.py); deep = false runs (and "
+                  "records) false"),
             Param("water_depth", 0.0, "water depth of the finite-depth theory [m], only with deep = "
                   "false, and then > depth (a floor on the theory's sea bed only slides and makes "
                   "almost no wave)", lo=0.0),
@@ -251,6 +252,14 @@ class StokesScene(Scene):
         check_whole_cells(dx, {"depth": cfg["depth"]}, min_cells=3)  # tracers at d/4, d/2 on rows
         if cfg["L"] / dx < 16:
             raise ConfigError(f"parameter 'dx': value {dx!r}; allowed: dx <= L/16 = {cfg['L'] / 16!r}")
+        if cfg["deep"] and cfg["water_depth"] != 0.0:
+            raise ConfigError(f"parameter 'water_depth': value {cfg['water_depth']!r} is the finite-depth "
+                              f"theory's, and deep = true (the deep-water theory has no sea bed); allowed: "
+                              f"0 with deep = true, or deep = false")
+        if not cfg["deep"]:
+            # the finite-depth theory runs at its linear frequency: record what the run uses (it
+            # recorded amplitude_dispersion = true while the wave ran without; review helper)
+            cfg["amplitude_dispersion"] = False
         wave = self.wave(cfg)
         if not cfg["deep"] and (cfg["water_depth"] or cfg["depth"]) <= cfg["depth"] * (1.0 + 1e-9):
             raise ConfigError(
@@ -288,6 +297,13 @@ class StokesScene(Scene):
                               f"under water at rest (an impulse that throws water through the floor); "
                               f"allowed: ramp_periods > 0, or developed = true to start the water on the wave")
         rng = twin_ramp_range(wave, cfg["depth"]) if cfg["twin_ramp"] else None
+        hi = self.all_params()["ramp_periods"].hi
+        if rng is not None and rng[0] / T > hi:  # (the message offered a range the parameter refuses)
+            raise ConfigError(
+                f"parameter 'twin_ramp': value True has no ramp in this tank (depth {cfg['depth']!r} m, "
+                f"k d = {wave.k * cfg['depth']:.3g}): its shortest twin ramp is {rng[0] / T:.4g} periods, "
+                f"beyond ramp_periods' {hi:g}; allowed: twin_ramp = false (one half-cosine of any length), "
+                f"or quiet_ramp = true")
         if rng is not None and not rng[0] / T - 1e-9 <= rp <= rng[1] / T + 1e-9:
             raise ConfigError(
                 f"parameter 'ramp_periods': value {rp!r} is not a twin ramp of this tank (depth "

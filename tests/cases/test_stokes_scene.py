@@ -36,12 +36,16 @@ def test_scene_numbers_from_cases_md():
     ({"ramp_periods": 0.5}, ["'ramp_periods'", "value 0.5", "1.549 T apart",
                              "1.799 <= ramp_periods <= 3.099", "twin_ramp = false"]),
     ({"ramp_periods": 3.2}, ["'ramp_periods'", "1.799 <= ramp_periods <= 3.099"]),
-    ({"depth": 24.0}, ["'ramp_periods'", "value 2.0", "k d = 2.05", "16.62 <= ramp_periods"]),
+    ({"depth": 24.0}, ["'twin_ramp'", "k d = 2.05", "shortest twin ramp is 16.62 periods", "quiet_ramp = true"]),
     ({"c0": 10.0}, ["'c0'", "value 10.0", "a sigma + U_s = 2.18 m/s", "c0 >= 10.9"]),
     # one cell of water (the tracers at d/4 and d/2 fell on one row)
     ({"dx": 0.75, "depth": 0.75, "twin_ramp": False}, ["too coarse for depth", "dx <= depth/3"]),
     # a floor on the finite-depth theory's sea bed only slides (height error 0.80)
     ({"deep": False, "H": 0.75, "dx": 0.375}, ["'water_depth'", "almost no wave", "water_depth > depth"]),
+    # (review helper) a water depth the deep-water theory would ignore; a tank where no twin
+    # ramp fits ramp_periods' range (the message offered 33.91 <= ramp_periods <= 67.32)
+    ({"water_depth": 30.0}, ["'water_depth'", "value 30.0", "deep = true", "deep = false"]),
+    ({"depth": 45.0, "dx": 0.75}, ["'twin_ramp'", "shortest twin ramp is 33.91 periods", "twin_ramp = false"]),
 ])
 def test_bad_parameters_refused(values, words):
     with pytest.raises(ConfigError) as e:
@@ -49,6 +53,14 @@ def test_bad_parameters_refused(values, words):
     for w in words:
         assert w in str(e.value)
     assert "check_crest" not in str(e.value)  # the theory's API switch is not a scene parameter
+
+
+def test_finite_depth_records_the_linear_frequency_it_runs():
+    """deep = false runs the finite-depth theory at its linear frequency: the resolved
+    parameters say amplitude_dispersion = false (they said true, the default, before)."""
+    cfg = get("stokes-73.5").resolve({"deep": False, "water_depth": 60.0, "dx": 0.75})
+    assert cfg["amplitude_dispersion"] is False
+    assert get("stokes-73.5").wave(cfg).amplitude_dispersion is False
 
 
 def test_the_developed_scenes_report_runs_the_developed_start_only():

@@ -159,10 +159,11 @@ def test_a_path_leaving_the_reals_is_refused_when_sampled():
         S.sample_gauges()
 
 
-def test_level_search_finds_the_last_crossing_in_four_calls():
+def test_level_search_finds_the_end_of_the_first_wet_run_in_four_calls():
     """level_of on analytic fills along a vertical line: the crossing of 1/2 to 1e-9 m with
     four calls of ``fill`` (one on the h/4 grid, three splits of the crossing's interval), the
-    largest of two crossings, NaN for a dry line and the gauge's length for a line under water.
+    first of two crossings (a wet layer above the water is a splash, not the level: the largest
+    was taken before), NaN for a dry line and the gauge's length for a line under water.
     A bisection to the same interval made 31 calls, each a neighbour query (a collective
     under MPI)."""
     g = Gauges(level=[LevelGauge("lv", (0.3, -1.0, 0.0), (0, 1, 0), 2.0)], h=0.05, dim=2)
@@ -180,6 +181,36 @@ def test_level_search_finds_the_last_crossing_in_four_calls():
         assert g.level_of(gauge, front(y0)) == pytest.approx(y0 + 1.0, abs=1e-9)
         assert len(calls) == 4 and calls[0] == int(2.0 / (0.25 * 0.05)) + 1
     two = lambda pts: np.maximum(front(-0.5)(pts), front(0.6)(pts) * (pts[:, 1] > 0.2))  # noqa: E731
-    assert g.level_of(gauge, two) == pytest.approx(1.6, abs=1e-9)
+    assert g.level_of(gauge, two) == pytest.approx(0.5, abs=1e-9)
+    # the line starting in the air above the water: the end of the first wet run still
+    air = Gauges(level=[LevelGauge("lv", (0.3, -0.2, 0.0), (0, 1, 0), 2.0)], h=0.05, dim=2)
+    drop = lambda pts: np.where(pts[:, 1] < 0.2, 0.0, front(0.6)(pts))  # noqa: E731
+    assert air.level_of(air.level[0], drop) == pytest.approx(0.8, abs=1e-9)
     assert math.isnan(g.level_of(gauge, lambda pts: np.full(len(pts), 0.2)))
     assert g.level_of(gauge, lambda pts: np.full(len(pts), 0.9)) == 2.0
+
+
+def test_a_dry_pressure_gauge_reads_zero_and_a_droplet_is_not_the_level():
+    """Review helper's cases. A pressure gauge with wall rows only in range (here at 2 kPa, as
+    rows the water left behind keep them) read their pressure; now 0. A level gauge under a
+    2 x 2 droplet 0.1 m above still water read the droplet's top (0.537 m for 0.4 m); now the
+    water's surface."""
+    dx, H, W = 0.02, 0.4, 0.6
+    cfg = FluidConfig(dim=2, dx=dx, c0=25.0)
+    drop = lattice((W / 2 - dx, H + 0.1), (W / 2 + dx, H + 0.1 + 2 * dx), dx, 2)
+    P = new_particles(np.vstack([lattice((0, 0), (W, H), dx, 2), drop]), box_walls((0, 0), (W, 0.8), dx, 2, 3))
+    initialise(P, dx, 1, cfg.g, TAIT, cfg.rho0, cfg.c0, cfg.gamma, 2, surface=H)
+    n = P.n_local
+    up = (P.kind[:n] == 0) & (P.x[:n, 1] > H)
+    P.rho[:n][up], P.m[:n][up] = cfg.rho0, cfg.rho0 * dx * dx
+    high = (P.kind[:n] != 0) & (P.x[:n, 1] > 0.6)
+    P.rho[:n][high] = cfg.rho0 * 1.0032  # ~2 kPa left in the wall above the water
+    gauges = Gauges(pressure=[PressureGauge("dry", (W, 0.7, 0.0), 2 * cfg.h)],
+                    level=[LevelGauge("L", (0.1, 0.0, 0.0), (0, 1, 0), 0.7),
+                           LevelGauge("under_drop", (W / 2, 0.0, 0.0), (0, 1, 0), 0.7)], h=cfg.h, dim=2)
+    S = FluidSolver(cfg, P, gauges=gauges)
+    assert S.P.p[:n][high].max() > 1500.0
+    g = S.sample_gauges()
+    assert g["dry"] == 0.0
+    assert g["L"] == pytest.approx(H, abs=0.2 * dx)
+    assert g["under_drop"] == pytest.approx(H, abs=0.2 * dx)

@@ -319,3 +319,11 @@ def test_a_period_beyond_reach_nan_phase_and_a_foreign_periodic_axis_are_refused
     w = StokesWave(0.1, L=10.0, depth=1.0)
     with pytest.raises(StokesError, match="periodic axis 5 is not an axis of a 2D scene"):
         WaveMaker(w, periodic=[(5, 0.0, 10.0)])
+
+
+def test_orbit_of_a_label_deeper_than_exp_underflow():
+    """A label 130 wave lengths down (e^{k z0} underflows to 0): the orbit is still, not a
+    ZeroDivisionError (review helper; the Eulerian velocity there was already 0)."""
+    for w, z0 in ((StokesWave(0.01, L=1.0, deep=True), -130.0), (StokesWave(0.01, L=1.0, depth=130.0), -129.0)):
+        c = w.orbit_coefficients(z0)
+        assert np.all(np.isfinite(c)) and np.all(np.abs(c[:4]) < 1e-300)
