@@ -25,7 +25,7 @@ from pathlib import Path
 
 from . import output
 from .provenance import code_digest
-from .runner import RunFailed, make_folder, run
+from .runner import RunFailed, _digits, make_folder, run
 from .scene import OUTPUT_ONLY, ConfigError
 
 FIXED_COLUMNS = ("variant", "value", "particles", "elements", "steps", "wall_s")
@@ -111,7 +111,7 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
             cfg = scene.resolve(settings)
             short = scene.metrics_from(cfg)
             if cfg["t_end"] < short:
-                raise ConfigError(f"parameter 't_end': value {cfg['t_end']!r} s ends before {short:.6g} s, "
+                raise ConfigError(f"parameter 't_end': value {cfg['t_end']!r} s ends before {_digits(short, cfg['t_end'])} s, "
                                   f"where the metrics' window of scene '{scene.name}' has enough data "
                                   f"({vname + ', ' if vname else ''}{param} = {val!r}); allowed: "
                                   f"t_end >= {short:.6g}")

@@ -210,7 +210,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
                       f"(NUMBA_NUM_THREADS={int(state['r_threads'])} or --canonical for the same bits)")
     short = scene.metrics_from(cfg)
     if cfg["t_end"] < short:
-        progress.note(f"{scene.name}: t_end = {cfg['t_end']:.6g} s ends before {short:.6g} s, where the "
+        progress.note(f"{scene.name}: t_end = {cfg['t_end']!r} s ends before {_digits(short, cfg['t_end'])} s, where the "
                       f"metrics' window has enough data: the metrics will be NaN")
 
     series: dict[str, output.CsvSeries] = {}
@@ -345,7 +345,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             arrays = {n: s.arrays() for n, s in series.items()}
             metrics = {}
             if status == "completed" and cfg["t_end"] < short and not message:
-                message = (f"t_end = {cfg['t_end']:.6g} s ends before {short:.6g} s, where the metrics' "
+                message = (f"t_end = {cfg['t_end']!r} s ends before {_digits(short, cfg['t_end'])} s, where the metrics' "
                            f"window has enough data: the metrics are NaN")
             if status == "completed":
                 view = getattr(model, "root_view", None)
@@ -678,6 +678,15 @@ class _DeferredInterrupt:
             signal.signal(sig, prev)
         self.prev = {}
         return False
+
+
+def _digits(value: float, other: float) -> str:
+    """value with 6 digits, or as many as tell it from other (t_end 1.29524 'ended before
+    1.29524 s')."""
+    for n in (6, 10, 17):
+        if f"{value:.{n}g}" != f"{other:.{n}g}":
+            return f"{value:.{n}g}"
+    return repr(value)
 
 
 def _fluid(model):

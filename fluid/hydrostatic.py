@@ -9,13 +9,15 @@ surface (eos.hydrostatic_density), so a tank starts at rest:
   lid, the underside of a body in the water) takes the surface of the nearest column that
   is open to the air (the same water in hydrostatic equilibrium), where there is one;
 * a boundary row in a column without fluid takes the nearest fluid column's surface if
-  that column lies within ``reach`` spacings (the walls' layers beside the water), and
-  depth 0 otherwise (a dry floor or wall far from the water starts at rho0: it took the
-  nearest column's surface before, a dam break's dry floor started at 1.9 kPa);
-* a column whose fluid has a gap of more than 1.5 dx (a body in the water with water above
-  it, or two bodies of water one above the other) has no one surface: refused, and the
-  caller gives the surface height (``surface``), as for water under a structure that has no
-  boundary rows (coupling faces), which this search cannot see.
+  that column lies within ``reach`` spacings (5: the kernel support at the largest h, 2.5
+  dx: the rows the water touches), and depth 0 otherwise (a dry floor or wall farther from
+  the water starts at rho0: it took the nearest column's surface before, a dam break's dry
+  floor started at 1.9 kPa);
+* a column whose fluid has a gap of more than 2.5 dx (a body in the water with water above
+  it, water above water, a droplet; a jittered or hexagonal lattice leaves up to sqrt(3) dx)
+  has no one surface: refused, and the caller gives the surface height (``surface``), as for
+  water under a structure that has no boundary rows (coupling faces), which this search
+  cannot see.
 """
 from __future__ import annotations
 
@@ -24,11 +26,13 @@ import numpy as np
 from .eos import hydrostatic_density
 from .particles import Kind
 
-#: a gap, or a lid above the top fluid particle, is within this many spacings
+#: a lid above the top fluid particle is within this many spacings
 NEAR = 1.5
+#: a gap in a column's fluid wider than this many spacings is air between two waters
+GAP = 2.5
 
 
-def surface_height(P, dx: float, up: int, reach: float = 8.0,
+def surface_height(P, dx: float, up: int, reach: float = 5.0,
                    surface: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Free-surface height above every local row, and the row's depth below it (module
     docstring); ``surface``: one given height for every row instead."""
@@ -41,9 +45,12 @@ def surface_height(P, dx: float, up: int, reach: float = 8.0,
     if not fluid.any():
         return np.zeros(n), np.zeros(n)
     horiz = [d for d in range(3) if d != up and np.ptp(x[:, d]) > 0]
-    # column keys relative to a fluid row: lattice rows then sit on whole numbers (binning by
-    # floor(x / dx) put two columns of a lattice offset by dx/2 into one bin)
-    ref = x[np.argmax(fluid), horiz]
+    # column keys relative to the fluid's lattice offset (the circular mean of x / dx): its
+    # columns then sit on whole numbers, jittered rows too (binning by floor(x / dx) put two
+    # columns of a lattice offset by dx/2 into one bin; a jittered row as the origin split
+    # columns)
+    phase = np.exp(2j * np.pi * x[fluid][:, horiz] / dx).mean(axis=0)
+    ref = np.angle(phase) * dx / (2.0 * np.pi)
     keys = np.rint((x[:, horiz] - ref) / dx).astype(np.int64) if horiz else np.zeros((n, 0), np.int64)
     cols, inv = np.unique(keys, axis=0, return_inverse=True)
     inv = inv.ravel()
@@ -51,21 +58,22 @@ def surface_height(P, dx: float, up: int, reach: float = 8.0,
     top = np.full(len(cols), -np.inf)
     np.maximum.at(top, inv[fluid], y[fluid])
     wet = np.isfinite(top)
-    # a gap in a column's water: no one free surface above it
+    b = ~fluid
+
+    def refuse(what, r):
+        where = ", ".join(f"{'xyz'[d]} = {x[r, d]:.6g}" for d in horiz)
+        raise ValueError(f"hydrostatic start: the water in the column at {where} m {what}: no one free "
+                         f"surface above it; allowed: one body of water open to the air above, or give the "
+                         f"surface height (surface=...)")
     fi = np.nonzero(fluid)[0]
     order = fi[np.lexsort((y[fi], inv[fi]))]
     same = inv[order[1:]] == inv[order[:-1]]
-    gap = same & (np.diff(y[order]) > NEAR * dx)
+    gap = same & (np.diff(y[order]) > GAP * dx)
     if gap.any():
         k = int(np.argmax(gap))
-        a, b = order[k], order[k + 1]
-        where = ", ".join(f"{'xyz'[d]} = {x[a, d]:.6g}" for d in horiz)
-        raise ValueError(f"hydrostatic start: the water in the column at {where} m has a gap from "
-                         f"{'xyz'[up]} = {y[a]:.6g} to {y[b]:.6g} m (a body in the water, or water above "
-                         f"water): no one free surface above it; allowed: one body of water open to the "
-                         f"air above, or give the surface height (surface=...)")
+        refuse(f"has a gap from {'xyz'[up]} = {y[order[k]]:.6g} to {y[order[k + 1]]:.6g} m (a body in the "
+               f"water, or water above water)", order[k])
     # a boundary row just above a column's top fluid particle: the water is covered there
-    b = ~fluid
     lid_rows = b & wet[inv] & (y > top[inv]) & (y - top[inv] <= NEAR * dx)
     covered = np.zeros(len(cols), dtype=bool)
     covered[inv[lid_rows]] = True

@@ -121,11 +121,18 @@ class Airbag:
         self.p = self.m * self.R_gas * self.T / V
         kernels.scatter_add_scaled(self.nodes, self._f_unit, self.p - self.p_ambient, f, ndn)
 
-    def omega2(self, m, free, ndn: int) -> float:
-        """Largest squared frequency of the gas stiffness alone, gamma_eff (p / V) sum_i
-        |a_i|^2 / m_i over the DOFs that move (module docstring), at the last refresh."""
+    def omega2(self, m, free, ndn: int, bodies=()) -> float:
+        """Largest squared frequency of the gas stiffness alone, gamma_eff (p / V) |M^(-1/2) a|^2
+        (module docstring) at the last refresh: sum_i |a_i|^2 / m_i over the free DOFs, and for
+        each rigid body on the bag (``bodies``: (its nodes' indices in ``nodes``, the body))
+        |sum a_i|^2 / M + |sum r_i x a_i|^2 / I_min (a light body on a bag took the nodal masses
+        and ran at an unstable step, review helper)."""
         g = self.gamma if self.mode == "adiabatic" else 1.0
-        return g * self.p / self.V * kernels.mass_scaled_norm2(self.nodes, self._f_unit, m, free, ndn)
+        s = kernels.mass_scaled_norm2(self.nodes, self._f_unit, m, free, ndn)
+        for idx, b in bodies:
+            s += kernels.body_scaled_norm2(idx, self._f_unit, self._x_local, b.x, b.mass,
+                                           float(np.min(np.atleast_1d(b.Ib))))
+        return g * self.p / self.V * s
 
     def update_gas(self, t: float, dt: float):
         """Gas mass (and temperature) over dt: the mass flows (the volume change was taken

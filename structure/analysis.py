@@ -48,9 +48,11 @@ def record_frequency(t, y, f_ref, lo=0.7, hi=1.3, periods=5.0) -> float:
     period of a cantilever's mode 1 gave an 87 % error, a mode sampled below its Nyquist
     rate 26 %: review helper.)"""
     t = np.asarray(t, dtype=float)
-    if t.size < 8 or not (t[-1] - t[0]) * f_ref >= periods:
+    if t.size < 8:
         return math.nan
-    if (t[-1] - t[0]) / (t.size - 1) > 0.5 / (hi * f_ref):
+    step = (t[-1] - t[0]) / (t.size - 1)
+    # (the span plus one interval: a run of exactly ``periods`` ends up to one before its end)
+    if not (t[-1] - t[0] + step) * f_ref >= periods or step > 0.5 / (hi * f_ref):
         return math.nan
     dt, yu = resample_uniform(t, y)
     return spectral_peak(yu, dt, lo * f_ref, hi * f_ref)

@@ -392,15 +392,39 @@ def scatter_add_scaled(nodes, f_local, scale, f, ndn):
 
 @njit(cache=True)
 def mass_scaled_norm2(nodes, f_local, m, free, ndn):
-    """sum_k sum_{i<3} f_local[3 k + i]^2 / m[ndn nodes[k] + i] over the DOFs with free != 0:
-    |M^(-1/2) a|^2 of a gathered nodal vector a (the gas stiffness's eigenvalue, airbag.py)."""
+    """sum_k sum_{i<3} f_local[3 k + i]^2 / m[ndn nodes[k] + i] over the free DOFs (free == 1;
+    a rigid body's and a prescribed DOF are not the nodes' to move): |M^(-1/2) a|^2 of a
+    gathered nodal vector a (the gas stiffness's eigenvalue, airbag.py)."""
     s = 0.0
     for k in range(nodes.shape[0]):
         for i in range(3):
             j = ndn * nodes[k] + i
-            if free[j] != 0.0:
+            if free[j] == 1.0:
                 s += f_local[3 * k + i] * f_local[3 * k + i] / m[j]
     return s
+
+
+@njit(cache=True)
+def body_scaled_norm2(idx, f_local, x_local, cg, mass, I_min):
+    """|F|^2 / M + |T|^2 / I_min of the nodal vector a on a rigid body's nodes idx (gathered
+    numbering): F = sum a_k, T = sum (x_k - cg) x a_k, the body's share of |M^(-1/2) a|^2 (its
+    translation, and its rotation bounded by the least principal inertia)."""
+    F0 = F1 = F2 = T0 = T1 = T2 = 0.0
+    for n in range(idx.shape[0]):
+        k = idx[n]
+        a0 = f_local[3 * k]
+        a1 = f_local[3 * k + 1]
+        a2 = f_local[3 * k + 2]
+        r0 = x_local[k, 0] - cg[0]
+        r1 = x_local[k, 1] - cg[1]
+        r2 = x_local[k, 2] - cg[2]
+        F0 += a0
+        F1 += a1
+        F2 += a2
+        T0 += r1 * a2 - r2 * a1
+        T1 += r2 * a0 - r0 * a2
+        T2 += r0 * a1 - r1 * a0
+    return (F0 * F0 + F1 * F1 + F2 * F2) / mass + (T0 * T0 + T1 * T1 + T2 * T2) / I_min
 
 
 @njit(cache=True)

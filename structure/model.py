@@ -488,6 +488,10 @@ class Structure:
         self.W_damp = 0.0
         for bag in self.airbags:
             bag.start(self._x3())
+        # each bag's rigid bodies: (the body's nodes in the bag's gathered numbering, the body)
+        self._bag_bodies = [[(np.ascontiguousarray(np.nonzero(np.isin(bag.nodes, b.nodes))[0]), b)
+                             for b in self.rigid_bodies if np.isin(bag.nodes, b.nodes).any()]
+                            for bag in self.airbags]
         self._omega_e = np.concatenate([g.omega_max() for g in self.groups]) if self.groups else np.zeros(0)
         self._bodies_on_elements()
         self._stable = None
@@ -612,8 +616,8 @@ class Structure:
             # the gas stiffness of each bag (rank one, airbag.py) at its last refresh; the
             # bound of a sum is at most the sum of the bounds (a soft bag's breathing mode ran
             # at omega dt 6.6 at the elements' stable step, unstable at step 11)
-            for bag in self.airbags:
-                w2 += bag.omega2(self.m, self.free, self.ndn)
+            for bag, bodies in zip(self.airbags, self._bag_bodies):
+                w2 += bag.omega2(self.m, self.free, self.ndn, bodies)
             if not w2 > 0.0:
                 self._stable = math.inf
             else:

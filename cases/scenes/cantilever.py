@@ -170,7 +170,8 @@ class CantileverScene(Scene):
         t, y = np.asarray(g["t"]), np.asarray(g["tip_y"])
         # the settled deflection needs the damped settling after t_free (1.21 s, 0.01 s of
         # damping, read 0.668)
-        settled = cfg["zeta"] > 0 and t[-1] >= (cfg["t_free"] + self._settle(cfg)) * (1.0 - 1e-12)
+        # (the run's end, not the last sample, which may fall up to sample_dt before it)
+        settled = cfg["zeta"] > 0 and model.t >= (cfg["t_free"] + self._settle(cfg)) * (1.0 - 1e-12)
         out = {"deflection_error_rel": abs(y[-1] / d_ref - 1.0) if settled else math.nan,
                "freq1_eig_error_rel": abs(model.omega_eig[0] / w[0] - 1.0),
                "freq2_eig_error_rel": abs(model.omega_eig[1] / w[1] - 1.0),

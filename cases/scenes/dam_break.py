@@ -103,7 +103,9 @@ class DamBreak(Scene):
         errs = []
         for Tk in (1.0, 2.0, 3.0):
             # NaN where the run ended before T = Tk (the key is there all the same)
-            Z = float(np.interp(Tk, T, fr["x_front"]) / a) if T[-1] >= Tk else math.nan
+            # (the run's end decides: the last sample may fall up to sample_dt before t_end)
+            Z = float(np.interp(Tk, T, fr["x_front"]) / a) if model.t * math.sqrt(2 * g / a) >= Tk * (1 - 1e-9) \
+                else math.nan
             out[f"front_Z_at_T{int(Tk)}"] = Z
             Z_mm = float(np.interp(Tk, MM_T, MM_Z))
             errs.append(abs(Z - Z_mm) / Z_mm)

@@ -52,5 +52,29 @@ def test_water_above_water_is_refused_and_a_given_surface_used():
     P = new_particles(np.vstack([pool, upper]), np.vstack([box_walls((0, 0), (1, 0.8), DX, 2, 3), shelf]))
     with pytest.raises(ValueError, match=r"column at x = 0\.01 m has a gap from y = 0\.19 to 0\.37 m.*surface="):
         surface_height(P, DX, 1)
+    # the same without the shelf's rows: air between the two waters
+    P = new_particles(np.vstack([pool, upper]), box_walls((0, 0), (1, 0.8), DX, 2, 3))
+    with pytest.raises(ValueError, match=r"column at x = 0\.01 m has a gap from y = 0\.19 to 0\.37 m"):
+        surface_height(P, DX, 1)
     zs, d = surface_height(P, DX, 1, surface=0.2)
     assert np.all(zs == 0.2) and d[rows_at(P, 0.11, 0.01)] == pytest.approx([0.19])
+
+
+@pytest.mark.parametrize("lattice_kind", ["hexagonal", "jittered"])
+def test_water_off_a_square_lattice_is_one_body(lattice_kind):
+    """A hexagonal lattice (alternate rows offset by dx/2, rows sqrt(3)/2 dx apart) and a
+    square one jittered by +-0.3 dx: one body of water (a gap rule of 1.5 dx refused both;
+    review helper). Depths within a spacing of the column's."""
+    if lattice_kind == "hexagonal":
+        dy = np.sqrt(3) / 2 * DX
+        pts = np.array([[(i + 0.5 * (j % 2) + 0.25) * DX, (j + 0.5) * dy, 0.0]
+                        for j in range(int(0.3 / dy)) for i in range(int(0.5 / DX) - 1)])
+    else:
+        pts = lattice((0, 0), (0.5, 0.3), DX, 2)
+        pts[:, :2] += 0.3 * DX * np.random.default_rng(3).uniform(-1, 1, (len(pts), 2))
+    P = new_particles(pts, box_walls((0, 0), (0.5, 0.5), DX, 2, 3))
+    _, d = surface_height(P, DX, 1)
+    n = P.n_local
+    f = P.kind[:n] == 0
+    top = pts[:, 1].max()
+    assert np.all(np.abs(d[f] - (top - P.x[:n, 1][f])) < 1.5 * DX)

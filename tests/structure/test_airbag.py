@@ -192,3 +192,26 @@ def test_flipped_face_is_refused():
     G[:2] = G[:2, ::-1]
     with pytest.raises(StructureInputError, match=r"'faces' is not consistently oriented \(face"):
         Airbag(G)
+
+
+def test_bag_carrying_a_light_rigid_body_is_stable_at_its_stable_step():
+    """The soft bag's cap (z > 0.3 m) a rigid body of 1 % of its membrane's mass: the gas acts
+    on the body's mass and inertia, not on its nodes' (the nodal masses gave a step of 5.4e-4
+    s and the bag blew up at step 5; review helper)."""
+    mesh = StructureMesh.sphere(R0, refine=2)
+    s = Structure(mesh)
+    s.add_membranes(MembraneSection(Material(1e6, NU, RHO), 1e-4))
+    bag = s.add_airbag("surface", R_gas=RG, T=TG, p_ambient=PA)
+    cap = np.nonzero(mesh.points[:, 2] > 0.3)[0]
+    M = 0.01 * RHO * 1e-4 * 2 * np.pi * R0 * (R0 - 0.3)
+    s.add_rigid_body(cap, mass=M, inertia=np.eye(3) * M * 0.05, cg=mesh.points[cap].mean(axis=0))
+    s.finalize()
+    s.v.reshape(-1, s.ndn)[:, :3] = 0.01 * s.x / R0
+    V0 = bag.V
+    dv = []
+    for _ in range(1500):
+        s.advance(s.stable_dt())
+        dv.append(abs(bag.V / V0 - 1))
+    print(f"bag with a light body: stable_dt {s.stable_dt():.3e}, max |V/V0 - 1| first / last 300 steps "
+          f"{max(dv[:300]):.2e} / {max(dv[-300:]):.2e}")
+    assert max(dv[-300:]) < 1.2 * max(dv[:300]) < 1e-4
