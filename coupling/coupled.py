@@ -400,6 +400,7 @@ class Coupled:
             self.ps = Participant("Structure", tr, self.n_if)
             self.ps.write_data("Position", self.S.positions())
             self.ps.write_data("Velocity", self.S.v_secant)
+            self.ps.write_limit(min(self.S.limit(), self.dt_max))
             self.ps.initialize(self.S.mass)
         if tr.is_fluid:
             self.pf = Participant("Fluid", tr, self.n_if)
@@ -426,11 +427,16 @@ class Coupled:
         self.dt = self._estimate_dt()
 
     def _estimate_dt(self) -> float:
+        """The next window's step as both sides will agree it: on a fluid rank without the
+        structure, with the limit the structure sent (the progress line and the runner read
+        it)."""
         d = math.inf
         if self.F is not None:
             d = min(d, self.F.limit())
         if self.S is not None:
             d = min(d, self.S.limit())
+        elif self.pf is not None:
+            d = min(d, self.pf.partner_limit())
         return min(d, self.dt_max)
 
     def step(self) -> None:
@@ -459,6 +465,7 @@ class Coupled:
                 raise
             self.ps.write_data("Position", x)
             self.ps.write_data("Velocity", v)
+            self.ps.write_limit(min(self.S.limit(), self.dt_max))
             t2 = time.perf_counter()
             self.ps.advance(dt)
             if self.F is None:
@@ -500,6 +507,7 @@ class Coupled:
         self.wall["exchange"] += t1 - t0 if self.S is None else 0.0
         self.t += dt
         self.steps += 1
+        self.last_dt = dt  # the window's agreed step (a caller's time weights)
         self.dt = self._estimate_dt()
 
     @staticmethod

@@ -41,7 +41,8 @@ class Participant:
         self.name = name
         self.tr = transport
         self.n = int(n_vertices)
-        # motion message: positions, velocities (n, 3) each, packed; row n: failure flag
+        # motion message: positions, velocities (n, 3) each, packed; row n: the failure flag
+        # (positions' row) and the structure's next step limit (velocities' row)
         self._motion = np.zeros((2, self.n + 1, 3))
         # force message: Force (n, 3) and Stiffness (n, 12), packed; row n: failure flag
         self._force = np.zeros((self.n + 1, 15))
@@ -127,6 +128,17 @@ class Participant:
             return None
         self._fresh_motion = False
         return self._total(self.tr.forces(self._force, sender=True))
+
+    # -- the structure's step limit --------------------------------------------------------
+    def write_limit(self, dt: float) -> None:
+        """Structure: its next step limit, sent with the motion (``advance``, ``initialize``)."""
+        self._motion[1, self.n, 0] = dt
+
+    def partner_limit(self) -> float:
+        """Fluid: the structure's step limit its last motion message carried (the fluid ranks
+        estimate the next step with it, as one process does: alone, a fluid rank's estimate
+        was 70-100 x the step taken with subcycle = false; review helper)."""
+        return float(self._motion[1, self.n, 0])
 
     # -- failure --------------------------------------------------------------------------
     def signal_failure(self) -> None:

@@ -118,8 +118,8 @@ class CoupledModel:
         return self.c.n_particles
 
     def step(self):
-        dt = self.c.dt
         self.c.step()
+        dt = self.c.last_dt  # the step taken (c.dt before the step is an estimate)
         if self.c.F is not None:  # impulse of the nodal contact forces since the last sample
             if not hasattr(self, "_imp"):
                 self._imp, self._tw = np.zeros_like(self.c.F.f_nodes), 0.0

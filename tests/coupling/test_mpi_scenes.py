@@ -130,3 +130,21 @@ def test_mpi_an_unwritable_output_folder_stops_every_rank(tmp_path):
                         "/proc", "--t-end", "0"], env=env, cwd=ROOT, timeout=60, capture_output=True, text=True)
     assert r.returncode == 2, r.stderr[-2000:]
     assert "cannot write into the output folder /proc" in r.stderr
+
+
+def test_fluid_rank_estimates_the_agreed_step(tmp_path):
+    """Under mpiexec the fluid rank's next-step estimate (the progress line's dt, the runner's
+    reading) takes the limit the structure sends with its motion: with subcycle = false it
+    was the fluid's own limit, 72 x the steps taken over 200 windows (review helper). The
+    estimates add up to the steps taken, on each rank, as in one process."""
+    if not os.path.exists(MPIEXEC):
+        pytest.skip("no mpiexec")
+    env = dict(os.environ, PYTHONPATH=ROOT, NUMBA_NUM_THREADS="1", OMP_WAIT_POLICY="PASSIVE")
+    script = os.path.join(ROOT, "tests", "coupling", "mpi_dt_estimate.py")
+    r = subprocess.run([MPIEXEC, "-n", "2", sys.executable, script, str(tmp_path / "dt")], env=env, cwd=ROOT,
+                       timeout=120, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    for rank in (0, 1):
+        fluid, est, taken = (tmp_path / f"dt.{rank}").read_text().split()
+        assert fluid == ("True" if rank == 0 else "False")
+        assert abs(float(est) / float(taken) - 1) < 1e-12, (rank, est, taken)
