@@ -211,7 +211,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     short = scene.metrics_from(cfg)
     if cfg["t_end"] < short:
         progress.note(f"{scene.name}: t_end = {cfg['t_end']!r} s ends before {_digits(short, cfg['t_end'])} s, where the "
-                      f"metrics' window has enough data: the metrics will be NaN")
+                      f"metrics' window has enough data: the metrics that need it will be NaN")
 
     series: dict[str, output.CsvSeries] = {}
     pvd: dict[str, output.PvdSeries] = {}
@@ -346,7 +346,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
             metrics = {}
             if status == "completed" and cfg["t_end"] < short and not message:
                 message = (f"t_end = {cfg['t_end']!r} s ends before {_digits(short, cfg['t_end'])} s, where the metrics' "
-                           f"window has enough data: the metrics are NaN")
+                           f"window has enough data: the metrics that need it are NaN")
             if status == "completed":
                 view = getattr(model, "root_view", None)
                 if view is None:  # every rank holds the whole model (a structure alone); only

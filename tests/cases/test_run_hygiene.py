@@ -186,7 +186,7 @@ def test_a_run_too_short_for_its_metrics_says_so(tmp_path):
     s = run(sc, {"dx": 0.75, "t_end": 0.5, "output_dt": 0.0, "progress_s": 0.0}, tmp_path / "s",
             quiet=True)
     assert s["status"] == "completed"
-    assert "metrics are NaN" in s["message"] and f"{sc.metrics_from(s['parameters']):.6g}" in s["message"]
+    assert "metrics that need it are NaN" in s["message"] and f"{sc.metrics_from(s['parameters']):.6g}" in s["message"]
     with pytest.raises(ConfigError, match=r"'t_end': value 0\.5 s ends before .*allowed: t_end >="):
         report(sc, [0.75], {"t_end": "0.5"}, tmp_path / "r")
     assert not (tmp_path / "r").exists()
@@ -201,7 +201,7 @@ def test_a_dam_break_too_short_for_its_front_times_says_so(tmp_path):
     s = run(sc, {"dx": 0.05715 / 4, "t_end": 0.05, "output_dt": 0.0, "progress_s": 0.0},
             tmp_path / "d", quiet=True)
     m = s["metrics"]
-    assert s["status"] == "completed" and "metrics are NaN" in s["message"]
+    assert s["status"] == "completed" and "metrics that need it are NaN" in s["message"]
     assert all(math.isnan(m[k]) for k in ("front_Z_at_T1", "front_Z_at_T2", "front_Z_at_T3",
                                           "front_error_rel"))
     assert math.isfinite(m["front_final_Z"])
