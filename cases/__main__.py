@@ -51,8 +51,9 @@ def main(argv=None) -> int:
     r.add_argument("--restart", default=None, help="continue from a restart.npz")
     r.add_argument("--quiet", action="store_true", help="no progress line")
     r.add_argument("--canonical", action="store_true",
-                   help="under mpiexec: sums in global-id order, the same bits on any rank count "
-                        "(about 1.5 x slower; default: symmetric pair loops, round-off agreement)")
+                   help="sums in global-id order: the same bits on any rank count, one process "
+                        "included (about 1.5-2.2 x slower; default: symmetric pair loops, round-off "
+                        "agreement)")
     rep = sub.add_parser("report", help="error against run time over several resolutions")
     rep.add_argument("scene")
     rep.add_argument("--dx", default=None, help="comma-separated spacings")

@@ -27,7 +27,7 @@ def fluid_params(**defaults) -> tuple[Param, ...]:
         Param("beta", d["beta"], "artificial viscosity beta (eq. 3)", lo=0.0, hi=10.0),
         Param("xsph", d["xsph"], "XSPH epsilon (eq. 4); 0 off", lo=0.0, hi=1.0),
         Param("delta", d["delta"], "delta-SPH density diffusion; 0 off", lo=0.0, hi=1.0),
-        Param("shepard_every", d["shepard_every"], "Shepard density filter every N steps; 0 off", lo=0),
+        Param("shepard_every", d["shepard_every"], "Shepard density filter every N steps; 0 off", lo=0, hi=10**9),
         Param("cfl", d["cfl"], "time step factor on the CFL and force limits", lo=1e-3, hi=1.0),
         Param("eos", d["eos"], "equation of state", choices=("tait", "linear")),
         Param("kernel", d["kernel"], "smoothing kernel", choices=("cubic", "wendland")),

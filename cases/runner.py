@@ -177,6 +177,13 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
     except MemoryError as exc:  # the solvers' size check, or numpy refusing an allocation
         raise ConfigError(f"scene '{scene.name}' with these parameters does not fit in memory: "
                           f"{exc or 'out of memory while building'}") from None
+    except ConfigError:
+        raise
+    except (ValueError, OverflowError, ZeroDivisionError) as exc:
+        # a set-up the parameters' checks let through (a size of 1e300 ended in a traceback
+        # from the lattice): one error line before any work, the folder as it was
+        raise ConfigError(f"scene '{scene.name}' cannot be built with these parameters: "
+                          f"{type(exc).__name__}: {exc}") from None
     if (cfg["restart_dt"] > 0 or state is not None) and not getattr(model, "restartable", True):
         raise ConfigError(f"scene '{scene.name}' cannot be restarted here (restart of coupled runs under "
                           f"mpiexec is not implemented): restart_dt must be 0 (is {cfg['restart_dt']!r}) "

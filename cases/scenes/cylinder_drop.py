@@ -87,14 +87,14 @@ class CylinderDrop(Scene):
     rigid = False
     params = (
         Param("D", 0.306, "outer diameter [m]", lo=0.01, hi=100.0),
-        Param("wall", 0.003, "wall thickness [m]", lo=1e-5),
+        Param("wall", 0.003, "wall thickness [m]", lo=1e-5, hi=1.0),
         Param("E", 75e9, "Young's modulus of the ring [Pa]", lo=1.0, hi=1e13),
         Param("nu", 0.34, "Poisson ratio of the ring [-]", lo=0.0, hi=0.49),
         Param("rho_s", 2700.0, "density of the ring [kg/m^3]", lo=1.0, hi=1e5),
         Param("rotary_scale", 16.0, "scale of the beams' lumped rotary inertia (structure/__init__.py)", lo=1.0,
               hi=1e6),
         Param("drop_height", 1.0, "drop height [m]: V = sqrt(2 g h) at the surface", lo=1e-4, hi=1e4),
-        Param("V", 0.0, "entry speed [m/s]; 0: sqrt(2 g drop_height)", lo=0.0),
+        Param("V", 0.0, "entry speed [m/s]; 0: sqrt(2 g drop_height)", lo=0.0, hi=1e3),
         Param("W", 0.75, "tank width [m]", lo=0.05, hi=1e4),
         Param("H", 0.4, "water depth [m]", lo=0.02, hi=1e4),
         Param("subcycle", True, "sub-cycle the ring within each fluid step with the linearised contact force "

@@ -68,9 +68,9 @@ class DamBreakGate(Scene):
     params = (
         Param("A", 0.1, "water column width [m]", lo=0.01, hi=100.0),
         Param("Hw", 0.14, "water column height [m]", lo=0.01, hi=100.0),
-        Param("L_gate", 0.079, "height of the clamped end of the gate above the floor [m]", lo=0.005),
-        Param("t_gate", 0.005, "gate thickness [m]", lo=1e-4),
-        Param("clearance", 0.001, "gap between the gate's free end and the floor [m]", lo=0.0),
+        Param("L_gate", 0.079, "height of the clamped end of the gate above the floor [m]", lo=0.005, hi=100.0),
+        Param("t_gate", 0.005, "gate thickness [m]", lo=1e-4, hi=1.0),
+        Param("clearance", 0.001, "gap between the gate's free end and the floor [m]", lo=0.0, hi=100.0),
         Param("tank", 0.5, "length of the dry tank downstream of the gate [m]", lo=0.05, hi=1e4),
         Param("E", 12e6, "gate Young's modulus [Pa]", lo=1.0, hi=1e13),
         Param("nu", 0.4, "gate Poisson ratio [-]", lo=0.0, hi=0.49),
@@ -103,6 +103,10 @@ class DamBreakGate(Scene):
                               f"parameter 'clearance': value {cfg['clearance']!r} m leaves no gate below "
                               f"L_gate = {cfg['L_gate']!r} m; allowed: clearance < L_gate - 4 dx = "
                               f"{cfg['L_gate'] - 4 * cfg['dx']:.6g}")
+        if cfg["t_gate"] > 0.5 * (cfg["L_gate"] - cfg["clearance"]):
+            raise ConfigError(f"parameter 't_gate': value {cfg['t_gate']!r} m is not a slender gate of "
+                              f"length {cfg['L_gate'] - cfg['clearance']:.6g} m (beams); allowed: t_gate <= "
+                              f"(L_gate - clearance) / 2 = {0.5 * (cfg['L_gate'] - cfg['clearance']):.6g}")
         Hw = round(cfg["Hw"] / cfg["dx"]) * cfg["dx"]  # the column the build makes
         if cfg["L_gate"] >= Hw:
             raise ConfigError(f"parameter 'L_gate': value {cfg['L_gate']!r} m is not below the water column's "

@@ -238,12 +238,12 @@ class FloatingBox(Scene):
     summary = "2D rigid box floating in a tank: draft vs Archimedes, heave period vs added-mass formula"
     params = (
         Param("W", 2.0, "tank width [m]", lo=0.1, hi=1e4),
-        Param("sponge", 0.5, "length of the sponge layer at each end of the tank [m]; 0: off", lo=0.0),
-        Param("sponge_rate", 20.0, "damping rate lambda_max at the wall end of a sponge [1/s]", lo=0.0),
-        Param("fit_periods", 2.5, "heave fit window, in reference periods T_n [-]", lo=0.5),
+        Param("sponge", 0.5, "length of the sponge layer at each end of the tank [m]; 0: off", lo=0.0, hi=1e3),
+        Param("sponge_rate", 20.0, "damping rate lambda_max at the wall end of a sponge [1/s]", lo=0.0, hi=1e6),
+        Param("fit_periods", 2.5, "heave fit window, in reference periods T_n [-]", lo=0.5, hi=100.0),
         Param("H", 0.3, "still water depth [m]", lo=0.02, hi=1e4),
-        Param("B", 0.2, "box beam [m]", lo=0.01),
-        Param("Hb", 0.1, "box height [m]", lo=0.01),
+        Param("B", 0.2, "box beam [m]", lo=0.01, hi=1e3),
+        Param("Hb", 0.1, "box height [m]", lo=0.01, hi=1e3),
         Param("rho_b", 500.0, "box density [kg/m^3]", lo=1.0, hi=1e5),
         Param("d0_factor", 0.5, "initial draft / equilibrium draft [-] (rounded to the lattice)", lo=0.0, hi=1.9),
         Param("contact_damping", 0.0, "contact damping zeta [-]", lo=0.0, hi=2.0),

@@ -89,13 +89,13 @@ class PlateHydrostatic(Scene):
         Param("zeta", 0.5, "plate mass damping, fraction of critical of its dry first mode [-]", lo=0.0, hi=5.0),
         Param("contact_damping", 0.5, "contact damping zeta [-]", lo=0.0, hi=2.0),
         Param("subcycle", True, "sub-cycle the structure (else its stable dt limits the coupled dt)"),
-        Param("dt_max", 0.0, "cap of the coupled time step [s]; 0: none", lo=0.0),
+        Param("dt_max", 0.0, "cap of the coupled time step [s]; 0: none", lo=0.0, hi=1e3),
         Param("walls", "particles", "side walls: 'particles' (boundary particles) or 'faces' (fixed structure "
               "faces, one-sided, the paper's way)", choices=("particles", "faces")),
         Param("wall_speed", 0.0, "walls = faces: the right wall moves toward the water at this prescribed "
-              "speed [m/s] (0: fixed)", lo=0.0),
+              "speed [m/s] (0: fixed)", lo=0.0, hi=1e3),
         Param("v_water", 0.0, "initial downward speed of the whole water column [m/s] (0: at rest; > 0: the "
-              "column strikes the plate at t = 0, water hammer p = rho0 c0 v_water)", lo=0.0),
+              "column strikes the plate at t = 0, water hammer p = rho0 c0 v_water)", lo=0.0, hi=1e3),
         Param("t_end", 0.6, "simulated end time [s]", lo=0.0),
         Param("output_dt", 0.05, "interval of ParaView frames [s]", lo=0.0),
         Param("sample_dt", 0.002, "interval of samples [s]", lo=0.0),

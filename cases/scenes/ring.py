@@ -35,7 +35,7 @@ class RingScene(Scene):
         Param("n_elements", 232, "number of beam elements around the ring (232: 4.1 mm, the paper's size)",
               lo=12, hi=4096),
         Param("D", 0.306, "outer diameter [m]", lo=1e-3, hi=100.0),
-        Param("wall", 0.003, "wall thickness [m]", lo=1e-5),
+        Param("wall", 0.003, "wall thickness [m]", lo=1e-5, hi=1.0),
         Param("E", 75e9, "Young's modulus [Pa]", lo=1.0, hi=1e13),
         Param("nu", 0.34, "Poisson ratio [-]", lo=-0.99, hi=0.49),
         Param("rho", 2700.0, "density [kg/m^3]", lo=1e-3, hi=1e5),

@@ -192,7 +192,7 @@ class StokesScene(Scene):
                   "records) false"),
             Param("water_depth", 0.0, "water depth of the finite-depth theory [m], only with deep = "
                   "false, and then > depth (a floor on the theory's sea bed only slides and makes "
-                  "almost no wave)", lo=0.0),
+                  "almost no wave)", lo=0.0, hi=1e5),
             Param("ramp_periods", 2.0, "ramp time of the floor motion [wave periods], > 0; with "
                   "twin_ramp within what its halves can make (1.80-3.10 here; the tank sets it); "
                   "ignored with developed or quiet_ramp", lo=0.0, hi=10.0),

@@ -244,3 +244,31 @@ def test_a_scene_too_big_for_the_memory_is_a_parameter_error(saved, tmp_path):
                                           r"memory: fluid: 100000000000 particles"):
         run(TooBig(), {"t_end": "0.01"}, out, quiet=True)
     assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+
+
+class Unbuildable(Hydrostatic):
+    """The hydrostatic tank with water above water: the hydrostatic start refuses it."""
+
+    def build(self, cfg):
+        import numpy as np
+        from cases.fluid_model import new_particles
+        from fluid.geometry import box_walls, lattice
+        from fluid.hydrostatic import initialise
+        dx = cfg["dx"]
+        water = np.vstack([lattice((0, 0), (0.5, 0.1), dx, 2), lattice((0, 0.3), (0.5, 0.4), dx, 2)])
+        initialise(new_particles(water, box_walls((0, 0), (0.5, 0.5), dx, 2, 3)), dx, 1, 9.81, 0, 1000.0, 20.0,
+                   7.0, 2)
+
+
+def test_a_scene_its_build_refuses_is_a_parameter_error(saved, tmp_path):
+    """A ValueError from a scene's build (a set-up its parameters' checks let through; a size
+    of 1e300 ended in a traceback from the lattice, found by a review helper) is one error line
+    before any work, the folder as it was."""
+    import shutil
+    out = tmp_path / "o"
+    shutil.copytree(saved[0], out)
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    with pytest.raises(ConfigError, match=r"scene 'hydrostatic' cannot be built with these parameters: "
+                                          r"ValueError: hydrostatic start: the water in the column"):
+        run(Unbuildable(), {"t_end": "0.01"}, out, quiet=True)
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
