@@ -233,17 +233,23 @@ class TooBig(Hydrostatic):
         check_memory(FluidConfig(dim=3, dx=cfg["dx"]), 10 ** 11)
 
 
-def test_a_scene_too_big_for_the_memory_is_a_parameter_error(saved, tmp_path):
-    """Refused as a parameter error; the folder's earlier run keeps its files, its summary too
-    (the record of what it wrote, for the next run there)."""
+def refused_untouched(saved, tmp_path, scene, match):
+    """run(scene) into a copy of an earlier run's folder is a ConfigError matching ``match``,
+    and the folder keeps every file it had."""
     import shutil
     out = tmp_path / "o"
     shutil.copytree(saved[0], out)
     before = sorted(p.relative_to(out) for p in out.rglob("*"))
-    with pytest.raises(ConfigError, match=r"scene 'hydrostatic' with these parameters does not fit in "
-                                          r"memory: fluid: 100000000000 particles"):
-        run(TooBig(), {"t_end": "0.01"}, out, quiet=True)
+    with pytest.raises(ConfigError, match=match):
+        run(scene, {"t_end": "0.01"}, out, quiet=True)
     assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+
+
+def test_a_scene_too_big_for_the_memory_is_a_parameter_error(saved, tmp_path):
+    """Refused as a parameter error; the folder's earlier run keeps its files, its summary too
+    (the record of what it wrote, for the next run there)."""
+    refused_untouched(saved, tmp_path, TooBig(), r"scene 'hydrostatic' with these parameters does not fit in "
+                                                 r"memory: fluid: 100000000000 particles")
 
 
 class Unbuildable(Hydrostatic):
@@ -264,11 +270,5 @@ def test_a_scene_its_build_refuses_is_a_parameter_error(saved, tmp_path):
     """A ValueError from a scene's build (a set-up its parameters' checks let through; a size
     of 1e300 ended in a traceback from the lattice, found by a review helper) is one error line
     before any work, the folder as it was."""
-    import shutil
-    out = tmp_path / "o"
-    shutil.copytree(saved[0], out)
-    before = sorted(p.relative_to(out) for p in out.rglob("*"))
-    with pytest.raises(ConfigError, match=r"scene 'hydrostatic' cannot be built with these parameters: "
-                                          r"ValueError: hydrostatic start: the water in the column"):
-        run(Unbuildable(), {"t_end": "0.01"}, out, quiet=True)
-    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+    refused_untouched(saved, tmp_path, Unbuildable(), r"scene 'hydrostatic' cannot be built with these parameters: "
+                                                      r"ValueError: hydrostatic start: the water in the column")

@@ -130,6 +130,17 @@ def _breathing_bag(E_m, t_m, mode, over, refine=2):
     return s, bag
 
 
+def _kicked(s, bag, steps=1500):
+    """|V/V0 - 1| of each step after a radial kick of 0.01 m/s, stepping at the stable step."""
+    s.v.reshape(-1, s.ndn)[:, :3] = 0.01 * s.x / R0
+    V0 = bag.V
+    dv = []
+    for _ in range(steps):
+        s.advance(s.stable_dt())
+        dv.append(abs(bag.V / V0 - 1))
+    return dv
+
+
 def test_adiabatic_breathing_bag_keeps_its_energy():
     """A closed bag 5 % over-filled, free, no damping: the gas energy pV/(gamma - 1), the
     membrane's and the ambient work p_amb V add up to a constant, pV^gamma stays the
@@ -162,15 +173,10 @@ def test_soft_bag_is_stable_at_its_stable_step():
     elements' step alone put it at omega dt = 6.6 / 7.9 and the run stopped at step 11 / 12."""
     for mode, g in (("isothermal", 1.0), ("adiabatic", 1.4)):
         s, bag = _breathing_bag(1e6, 1e-4, mode, 1.0)
-        s.v.reshape(-1, s.ndn)[:, :3] = 0.01 * s.x / R0  # radial kick
-        V0 = bag.V
         dt = s.stable_dt()
         omega = np.sqrt(3 * g * PA / (RHO * 1e-4 * R0))
         assert omega * dt < 2.0 * s.safety
-        dv = []
-        for _ in range(1500):
-            s.advance(s.stable_dt())
-            dv.append(abs(bag.V / V0 - 1))
+        dv = _kicked(s, bag)
         print(f"{mode}: omega dt {omega * dt:.2f}, max |V/V0 - 1| first / last 300 steps "
               f"{max(dv[:300]):.2e} / {max(dv[-300:]):.2e}")
         assert max(dv[-300:]) < 1.2 * max(dv[:300]) < 1e-4
@@ -206,12 +212,7 @@ def test_bag_carrying_a_light_rigid_body_is_stable_at_its_stable_step():
     M = 0.01 * RHO * 1e-4 * 2 * np.pi * R0 * (R0 - 0.3)
     s.add_rigid_body(cap, mass=M, inertia=np.eye(3) * M * 0.05, cg=mesh.points[cap].mean(axis=0))
     s.finalize()
-    s.v.reshape(-1, s.ndn)[:, :3] = 0.01 * s.x / R0
-    V0 = bag.V
-    dv = []
-    for _ in range(1500):
-        s.advance(s.stable_dt())
-        dv.append(abs(bag.V / V0 - 1))
+    dv = _kicked(s, bag)
     print(f"bag with a light body: stable_dt {s.stable_dt():.3e}, max |V/V0 - 1| first / last 300 steps "
           f"{max(dv[:300]):.2e} / {max(dv[-300:]):.2e}")
     assert max(dv[-300:]) < 1.2 * max(dv[:300]) < 1e-4
