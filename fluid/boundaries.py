@@ -35,8 +35,7 @@ class Translation:
         if d.shape != (3,) or u.shape != (3,):
             raise ValueError(f"Translation at t = {t!r}: d(t) has shape {d.shape} and d_dot(t) {u.shape}; "
                              f"allowed: 3-vectors (x, y, z) [m] and [m/s]")
-        np.add(x0, d, out=x_out)
-        v_out[:] = u
+        _translate(x0, d, u, x_out, v_out)
 
 
 class Walls:
@@ -85,8 +84,7 @@ class Walls:
                                  f"{float(np.abs(vb[:, 2]).max()):.3g} m/s); allowed: z = 0, v_z = 0")
             for a, lo, hi in self.periodic:
                 _same_branch(P.x, rows, xb, a, hi - lo)
-            P.x[rows] = xb
-            P.v[rows] = vb
+            _scatter(P.x, P.v, rows, xb, vb)
 
 
 @njit(cache=True)
@@ -101,6 +99,26 @@ def _bad_motion(xb, vb, planar):
         if planar and (xb[k, 2] != 0.0 or vb[k, 2] != 0.0):
             off = True
     return 2 if off else 0
+
+
+@njit(cache=True)
+def _translate(x0, d, u, x_out, v_out):
+    """x_out = x0 + d, v_out = u row by row (numpy's broadcast add allocated its iteration
+    buffer, 12 kB, every step)."""
+    for k in range(x0.shape[0]):
+        for i in range(3):
+            x_out[k, i] = x0[k, i] + d[i]
+            v_out[k, i] = u[i]
+
+
+@njit(cache=True)
+def _scatter(x, v, rows, xb, vb):
+    """x[rows] = xb, v[rows] = vb in place (the fancy-index assignment allocated 24 bytes a row
+    every step)."""
+    for k in range(rows.shape[0]):
+        for d in range(3):
+            x[rows[k], d] = xb[k, d]
+            v[rows[k], d] = vb[k, d]
 
 
 @njit(cache=True)

@@ -97,13 +97,19 @@ def step_limit(limits, n, h, alpha, beta):
 
 @njit(cache=True)
 def first_bad(x, v, rho, n):
-    """Row of the first non-finite position, velocity or density, and which (-1 if none)."""
+    """The first row with a non-finite position, else the first with a non-finite velocity,
+    else the first with a non-finite or non-positive density, and which (-1 if none): within a
+    step a bad value spreads to the neighbours' density and velocity, and only the row where
+    it started has a bad position (one pass, row by row, named a neighbour, often a wall row)."""
     for i in range(n):
         for d in range(3):
             if not math.isfinite(x[i, d]):
                 return i, 0
+    for i in range(n):
+        for d in range(3):
             if not math.isfinite(v[i, d]):
                 return i, 1
+    for i in range(n):
         if not (math.isfinite(rho[i]) and rho[i] > 0.0):
             return i, 2
     return -1, -1

@@ -202,11 +202,16 @@ class FluidSolver:
             P.add_field("dx_xsph")  # only a scene that asks for XSPH gets the array
         self._dx_xsph = P.dx_xsph if cfg.xsph > 0 else np.zeros((1, 3))
         if cfg.domain is not None:
-            self.lo = np.asarray(cfg.domain[0], dtype=float)
-            self.hi = np.asarray(cfg.domain[1], dtype=float)
+            self.lo = np.array(cfg.domain[0], dtype=float)  # (a copy: periodic axes are opened below)
+            self.hi = np.array(cfg.domain[1], dtype=float)
         else:
             self.lo = np.full(3, -np.inf)
             self.hi = np.full(3, np.inf)
+        for axis, *_ in cfg.periodic:
+            # a row is wrapped into the period at a list build, up to skin/2 past it before:
+            # the period bounds it there, not the domain (a domain equal to the period stopped a
+            # run whose water crossed it: 'left the domain' at x = 0.4001 of 0.4)
+            self.lo[axis], self.hi[axis] = -np.inf, np.inf
         self._last_good = None
         self._acc = None
         self._pair_F = np.zeros((0, 2))
@@ -412,6 +417,12 @@ class FluidSolver:
         """One leap-frog step (integrator.py, stages 1-5) and the stability checks."""
         cfg, P = self.cfg, self.P
         dt = self.dt
+        if not dt >= cfg.dt_floor * self.dt_first:
+            # a caller may lower dt (the coupling's agreed step): the floor holds for it too
+            raise StabilityError(
+                f"unstable at step {self.steps}, t = {self.t:.6g} s: the time step given, {dt:.3e} s "
+                f"(set on the solver, e.g. a coupling's agreed step), is below dt_floor = {cfg.dt_floor} x "
+                f"the first step {self.dt_first:.3e} s")
         half = 0.5 * dt
         # first, so that a step stopped anywhere (in the list build too, which reorders and
         # migrates rows) leaves the state it started from

@@ -65,9 +65,12 @@ def test_guard_non_finite():
     S = FluidSolver(cfg, P)
     S.step()
     k = int(np.nonzero(P.kind[: P.n_local] == Kind.FLUID)[0][5])
+    gid = int(P.gid[k])
     P.v[k, 0] = np.nan
-    # the NaN reaches the neighbours within the step: the guard names the first bad row
-    with pytest.raises(StabilityError, match=r"step 2, t = .*particle gid \d+ \((fluid|boundary)\).*non-finite"):
+    # the NaN reaches the neighbours' density and velocity within the step; only the row it
+    # started in has a bad position, and the guard names that one (it named the first bad row,
+    # a wall row's density: review helper)
+    with pytest.raises(StabilityError, match=rf"step 2, t = .*particle gid {gid} \(fluid\).*non-finite position"):
         S.step()
     good = S.last_good_state()
     assert np.all(np.isfinite(good["p_x"]))
@@ -90,6 +93,34 @@ def test_guard_dt_floor():
     with pytest.raises(StabilityError, match="fell below dt_floor"):
         S.step()
         S.step()
+
+
+def test_guard_dt_floor_holds_for_a_step_given_by_the_caller():
+    """A caller may lower solver.dt (a coupling's agreed step): below the floor it stops (a
+    step shrunk by 0.7 each time reached 7e-10 x the first with no stop; review helper)."""
+    cfg, P = tank(dt_floor=0.01)
+    S = FluidSolver(cfg, P)
+    dt0 = S.dt
+    with pytest.raises(StabilityError, match=r"the time step given, .* is below dt_floor = 0\.01"):
+        for i in range(60):
+            S.dt = dt0 * 0.7 ** i
+            S.step()
+    assert S.steps == 13  # 0.7^13 = 0.0097
+
+
+def test_guard_leaves_a_periodic_axis_to_the_period():
+    """A domain equal to the period on a periodic axis: water crossing the period's face is
+    wrapped at the next list build, not 'left the domain' (it stopped at x = 0.4001 of 0.4)."""
+    dx, L = 0.02, 0.4
+    P = new_particles(lattice((0, 0), (L, L), dx, 2), np.zeros((0, 3)))
+    n = P.n_local
+    P.rho[:n], P.m[:n], P.v[:n, 0] = 1000.0, 1000.0 * dx * dx, 0.5
+    cfg = FluidConfig(dim=2, dx=dx, c0=10.0, g=0.0, alpha=0.05, periodic=[(0, 0.0, L), (1, 0.0, L)],
+                      domain=((0.0, 0.0, -1.0), (L, L, 1.0)))
+    S = FluidSolver(cfg, P)
+    while S.t < 0.2:
+        S.step()
+    assert S.steps > 20 and np.all(np.isfinite(S.P.x[:n]))
 
 
 def test_bad_option_named():
@@ -531,3 +562,25 @@ def test_a_row_on_the_domain_bound_and_a_massless_gauge_row_are_taken():
     cfg, P = tank()
     P.kind[3], P.m[3] = Kind.GAUGE, 0.0
     FluidSolver(cfg, P)
+
+
+def test_moving_walls_allocate_nothing_per_step():
+    """Walls.move with a Translation: the broadcast add and the fancy-index scatter allocated
+    about 24 bytes a wall row every step (10.8 kB for 446 rows; review helper)."""
+    import tracemalloc
+    from fluid.boundaries import Translation, Walls
+    cfg, P = tank(dx=0.02)
+    n = P.n_local
+    P.group[:n][P.kind[:n] == Kind.BOUNDARY] = 0
+    walls = Walls()
+    walls.add(0, Translation(lambda t: (0.01 * math.sin(t), 0.0, 0.0), lambda t: (0.01 * math.cos(t), 0.0, 0.0)))
+    S = FluidSolver(cfg, P, walls=walls)
+    S.walls.move(S.P, 0.1)  # compiled
+    tracemalloc.start()
+    base = tracemalloc.get_traced_memory()[0]
+    for k in range(5):
+        S.walls.move(S.P, 0.1 + 0.01 * k)
+    peak = tracemalloc.get_traced_memory()[1] - base
+    tracemalloc.stop()
+    rows = int((P.kind[:n] == Kind.BOUNDARY).sum())
+    assert peak < 2 * 8 * rows, (peak, rows)  # well under one float per row
