@@ -42,6 +42,8 @@ Metrics: draft_error_rel (draft averaged over the last quarter of the run, when 
 decayed), heave_period_error_rel (2 pi / omega_n of the fit), heave_zeta, heave_fit_rms_rel
 (rms residual of the fit / initial amplitude), heave_period_crossings (mean spacing of the
 zero crossings of y_b - y_eq over the fit window, x 2: the damped period), coupling_share.
+The heave metrics are NaN where the heave does not oscillate (fewer than 3 zero crossings in
+the window, or the fit's damping at its bound 0.95: a box released at its equilibrium draft).
 """
 from __future__ import annotations
 
@@ -200,13 +202,17 @@ def sponge_layer(x, v, kind, n, x_lo, x_hi, length, rate, a):
         a[i, 1] -= c * v[i, 1]
 
 
+#: the heave fit's largest damping ratio (a fit that reaches it found no oscillation)
+ZETA_MAX = 0.95
+
+
 def fit_heave(t, y, T_ref):
     """Least-squares fit of y = y_eq + A exp(-zeta w t) cos(w sqrt(1 - zeta^2) t + phi) over
     the samples given; returns (w_n, zeta, y_eq, rms residual / |y0 - y_eq|) or None."""
     from scipy.optimize import curve_fit
 
     def f(t, yeq, A, w, z, ph):
-        z = min(max(z, 0.0), 0.95)
+        z = min(max(z, 0.0), ZETA_MAX)
         return yeq + A * np.exp(-z * w * t) * np.cos(w * math.sqrt(1 - z * z) * t + ph)
     w0 = 2 * math.pi / T_ref
     p0 = (float(np.mean(y[len(y) // 2:])), float(y[0] - np.mean(y[len(y) // 2:])), w0, 0.1, 0.0)
@@ -216,7 +222,7 @@ def fit_heave(t, y, T_ref):
         return None
     yeq, A, w, z, ph = p
     res = float(np.sqrt(np.mean((f(t, *p) - y) ** 2)))
-    return abs(float(w)), float(min(max(z, 0.0), 0.95)), float(yeq), res / max(abs(y[0] - yeq), 1e-300)
+    return abs(float(w)), float(min(max(z, 0.0), ZETA_MAX)), float(yeq), res / max(abs(y[0] - yeq), 1e-300)
 
 
 def water_level(P, x_ranges, dx):
@@ -239,8 +245,10 @@ class FloatingBox(Scene):
     params = (
         Param("W", 2.0, "tank width [m]", lo=0.1, hi=1e4),
         Param("sponge", 0.5, "length of the sponge layer at each end of the tank [m]; 0: off", lo=0.0, hi=1e3),
-        Param("sponge_rate", 20.0, "damping rate lambda_max at the wall end of a sponge [1/s]", lo=0.0, hi=1e6),
-        Param("fit_periods", 2.5, "heave fit window, in reference periods T_n [-]", lo=0.5, hi=100.0),
+        Param("sponge_rate", 20.0, "damping rate lambda_max at the wall end of a sponge [1/s] (the explicit "
+              "kick is stable for lambda_max dt < 2: at most c0 / (cfl h))", lo=0.0, hi=1e6),
+        Param("fit_periods", 2.5, "heave fit window, in reference periods T_n [-] (shorter windows bias "
+              "the period: 0.134 at 1, 0.046 at 2.5, dx 0.025)", lo=2.0, hi=100.0),
         Param("H", 0.3, "still water depth [m]", lo=0.02, hi=1e4),
         Param("B", 0.2, "box beam [m]", lo=0.01, hi=1e3),
         Param("Hb", 0.1, "box height [m]", lo=0.01, hi=1e3),
@@ -259,9 +267,13 @@ class FloatingBox(Scene):
     def check(self, cfg):
         if cfg["rho_b"] >= 1000.0:
             raise ConfigError(f"parameter 'rho_b': value {cfg['rho_b']!r} sinks the box; allowed: < 1000 kg/m^3")
-        if cfg["B"] > 0.8 * cfg["W"]:
-            raise ConfigError("parameter 'B': the box must be narrower than 0.8 W")
         check_whole_cells(cfg["dx"], {"W": cfg["W"], "H": cfg["H"]}, min_cells=4)
+        # the level is read beside the box, over [sponge, W/2 - B) at each end: two columns at least
+        b_max = 0.5 * cfg["W"] - 2.0 * cfg["dx"]
+        if cfg["B"] > b_max + 1e-9 * cfg["W"]:
+            raise ConfigError(f"parameter 'B': value {cfg['B']!r} m leaves no free surface beside the box in the "
+                              f"tank W = {cfg['W']!r} m (the level is read there); allowed: B <= W/2 - 2 dx = "
+                              f"{b_max:.6g}")
         if cfg["dx"] > cfg["B"] / 4 or cfg["dx"] > cfg["H"] / 4:
             lim = min(cfg["B"], cfg["H"]) / 4
             raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} is too coarse for the box and the water; "
@@ -280,9 +292,25 @@ class FloatingBox(Scene):
                 f"draft max(d0, 2 d - d0) = {deepest!r} m, which leaves less than max(2 h, H / 10) = "
                 f"{gap!r} m of water under the box (H = {cfg['H']!r} m); allowed: Hb <= about "
                 f"{hb_max:.4g} m (the deepest draft <= H - {gap!r} m), or a smaller rho_b or a larger H")
-        if 2.0 * cfg["sponge"] + 2.0 * cfg["B"] > cfg["W"]:
-            raise ConfigError(f"parameter 'sponge': value {cfg['sponge']!r} leaves no free surface beside the box; "
-                              f"allowed: sponge <= (W - 2 B) / 2 = {0.5 * (cfg['W'] - 2 * cfg['B'])!r}")
+        s_max = 0.5 * cfg["W"] - cfg["B"] - 2.0 * cfg["dx"]
+        if cfg["sponge"] > s_max + 1e-9 * cfg["W"]:
+            raise ConfigError(f"parameter 'sponge': value {cfg['sponge']!r} leaves fewer than two columns of free "
+                              f"surface beside the box (the level is read there; at the bound the draft was "
+                              f"NaN); allowed: sponge <= W/2 - B - 2 dx = {s_max:.6g}")
+        if deepest > cfg["Hb"] * (1.0 + 1e-9):  # (the undamped swing: the real one is less)
+            # (the build takes the water above the box's bottom away: a deck under water was a
+            # box with a hole in its top, which popped up; review helper)
+            f = max(cfg["d0_factor"], 2.0 - cfg["d0_factor"])
+            raise ConfigError(
+                f"parameter 'rho_b': value {cfg['rho_b']!r} kg/m^3 (Hb = {cfg['Hb']!r} m, d0_factor = "
+                f"{cfg['d0_factor']!r}) heaves the box down to the draft max(d0, 2 d - d0) = {deepest:.6g} m, below "
+                f"its deck: the deck would go under; allowed: rho_b max(d0_factor, 2 - d0_factor) <= 1000 (here "
+                f"rho_b <= about {1000.0 / f:.4g}), or a d0_factor nearer 1")
+        rate_max = cfg["c0"] / (cfg["cfl"] * cfg["h_factor"] * cfg["dx"])
+        if cfg["sponge_rate"] > rate_max:
+            raise ConfigError(f"parameter 'sponge_rate': value {cfg['sponge_rate']!r} 1/s exceeds 1 / dt of the "
+                              f"acoustic step (its explicit kick is stable for lambda_max dt < 2; 2e4 1/s stopped "
+                              f"as 'unstable'); allowed: sponge_rate <= c0 / (cfl h) = {rate_max:.6g}")
 
     def draft(self, cfg):
         return cfg["rho_b"] * cfg["Hb"] / 1000.0
@@ -386,15 +414,17 @@ class FloatingBox(Scene):
         if fit is None:
             return out
         wn, zeta, yeq, rms = fit
-        T = 2 * math.pi / wn
-        out.update(heave_period=T, heave_period_error_rel=abs(T / T_ref - 1.0), heave_zeta=zeta,
-                   heave_fit_rms_rel=rms)
         y = yb[win] - yeq
         tw = t[win]
         k = np.nonzero(np.sign(y[:-1]) * np.sign(y[1:]) < 0)[0]
         tc = tw[k] - y[k] * (tw[k + 1] - tw[k]) / (y[k + 1] - y[k])
-        if len(tc) >= 3:
-            out["heave_period_crossings"] = float(2.0 * np.mean(np.diff(tc)))
+        # a heave that does not oscillate (released at its equilibrium draft, it only creeps:
+        # 'period' 6.0 s, error 7.4, zeta at the fit's bound; review helper) has no period
+        if len(tc) < 3 or zeta >= ZETA_MAX:
+            return out
+        T = 2 * math.pi / wn
+        out.update(heave_period=T, heave_period_error_rel=abs(T / T_ref - 1.0), heave_zeta=zeta,
+                   heave_fit_rms_rel=rms, heave_period_crossings=float(2.0 * np.mean(np.diff(tc))))
         return out
 
 

@@ -13,7 +13,11 @@ def test_floating_box_deeper_than_the_water_is_refused():
         sc.resolve({"Hb": 1.0, "rho_b": 900.0})
     with pytest.raises(ConfigError, match="'Hb'"):   # the heave (2 d - d0) reaches the floor
         sc.resolve({"Hb": 0.2, "rho_b": 900.0})
-    sc.resolve({"Hb": 0.18, "rho_b": 900.0})          # deepest draft 0.243 m of H = 0.3 m
+    sc.resolve({"Hb": 0.18, "rho_b": 600.0})          # deepest draft 0.166 m of H = 0.3 m, Hb 0.18 m
+    # the deck under water at the deepest draft (0.249 m for Hb 0.18: accepted before, the
+    # build made a box with a hole in its top; review helper)
+    with pytest.raises(ConfigError, match=r"'rho_b': value 900\.0 .*the deck would go under"):
+        sc.resolve({"Hb": 0.18, "rho_b": 900.0})
 
 
 def test_plate_hydrostatic_needs_a_mid_span_node():
@@ -125,3 +129,31 @@ def test_cantilever_free_phase_too_short_for_its_fft():
     assert np.isnan(m["freq1_error_rel"])
     assert abs(m["freq2_error_rel"] - m["freq2_eig_error_rel"]) < 2e-3
     assert m["deflection_error_rel"] < 1e-2 and s["message"] == ""
+
+
+@pytest.mark.parametrize("over, words", [
+    ({"B": 1.7}, r"'B': value 1\.7 m leaves no free surface beside the box .*B <= W/2 - 2 dx = 0\.975"),
+    ({"sponge": 0.8}, r"'sponge': value 0\.8 leaves fewer than two columns .*sponge <= W/2 - B - 2 dx = 0\.775"),
+    ({"sponge_rate": 2e4}, r"'sponge_rate': value 20000\.0 1/s .*sponge_rate <= c0 / \(cfl h\) = 1758"),
+    ({"fit_periods": 1.0}, r"'fit_periods': value 1\.0 is out of range"),
+])
+def test_floating_box_refusals(over, words):
+    """Review helper's cases: a box wider than the level's window (it read 'narrower than 0.8 W'
+    with no value, or blamed the sponge with a negative bound), a sponge leaving no level
+    columns (draft NaN at the stated bound), a sponge rate beyond its explicit kick's stability
+    (2e4 1/s stopped as 'unstable' naming a wall row), a fit window too short to be unbiased."""
+    with pytest.raises(ConfigError, match=words):
+        get("floating-box").resolve(over)
+
+
+def test_floating_box_released_at_its_draft_has_no_heave_period(tmp_path):
+    """Released at the equilibrium draft (d0_factor 1) the box only creeps (the contact's
+    bias): the fit's zeta sat at its bound and the run reported a period of 6.0 s, error 7.4
+    (review helper); with fewer than 3 zero crossings the heave metrics are NaN."""
+    from cases.runner import run
+    s = run(get("floating-box"), {"dx": 0.025, "d0_factor": 1.0, "output_dt": 0.0, "progress_s": 0.0},
+            tmp_path, quiet=True)
+    m = s["metrics"]
+    assert all(np.isnan(m[k]) for k in ("heave_period", "heave_period_error_rel", "heave_zeta",
+                                         "heave_period_crossings"))
+    assert np.isfinite(m["draft_error_rel"])
