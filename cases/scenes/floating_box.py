@@ -209,7 +209,9 @@ ZETA_MAX = 0.95
 def fit_heave(t, y, T_ref):
     """Least-squares fit of y = y_eq + A exp(-zeta w t) cos(w sqrt(1 - zeta^2) t + phi) over
     the samples given; returns (w_n, zeta, y_eq, rms residual / |y0 - y_eq|) or None."""
-    from scipy.optimize import curve_fit
+    import warnings
+
+    from scipy.optimize import OptimizeWarning, curve_fit
 
     def f(t, yeq, A, w, z, ph):
         z = min(max(z, 0.0), ZETA_MAX)
@@ -217,8 +219,11 @@ def fit_heave(t, y, T_ref):
     w0 = 2 * math.pi / T_ref
     p0 = (float(np.mean(y[len(y) // 2:])), float(y[0] - np.mean(y[len(y) // 2:])), w0, 0.1, 0.0)
     try:
-        p, _ = curve_fit(f, t, y, p0=p0, maxfev=20000)
-    except (RuntimeError, ValueError):
+        with warnings.catch_warnings():
+            # a covariance that cannot be estimated: the record does not determine the fit
+            warnings.simplefilter("error", OptimizeWarning)
+            p, _ = curve_fit(f, t, y, p0=p0, maxfev=20000)
+    except (RuntimeError, ValueError, OptimizeWarning):
         return None
     yeq, A, w, z, ph = p
     res = float(np.sqrt(np.mean((f(t, *p) - y) ** 2)))
