@@ -49,7 +49,7 @@ import time
 import numpy as np
 from numba import njit
 
-from fluid.integrator import max_speed2
+from fluid.integrator import first_outside, max_speed2
 
 from .contact import Contact, ContactConfig
 from .contact import StabilityError as ContactStabilityError
@@ -335,6 +335,16 @@ class FluidSide:
         return min(S.dt, self.contact.dt_limit(m_max, v))
 
     def step(self, dt: float, xn, vn) -> None:
+        S = self.solver
+        j = first_outside(xn, xn.shape[0], S.lo, S.hi)
+        if j >= 0:
+            # a structure that leaves the water's domain is not held by anything the model has
+            # (a gate of E = 1 Pa fell 18.5 m through the tank's floor and the run 'completed';
+            # review helper)
+            raise ContactStabilityError(
+                f"coupling: interface node {j} of the structure at {np.asarray(xn[j]).tolist()} m left the "
+                f"fluid's domain [{S.lo.tolist()}, {S.hi.tolist()}] m at t = {S.t:.6g} s; a structure too "
+                f"soft or too light for its load (its E, thickness or density) or unsupported")
         self.xn[:] = xn
         self.vn[:] = vn
         self.solver.dt = dt

@@ -29,7 +29,7 @@ from fluid.hydrostatic import initialise
 from fluid.kernels import KERNELS
 from fluid.solver import FluidSolver
 
-from ..fluid_model import FluidModel, fluid_config, fluid_params, new_particles
+from ..fluid_model import FluidModel, check_sound_speed, fluid_config, fluid_params, new_particles
 from ..scene import Param, Scene, check_whole_cells
 
 
@@ -47,6 +47,9 @@ class Hydrostatic(Scene):
 
     def check(self, cfg):
         check_whole_cells(cfg["dx"], {"H": cfg["H"], "W": cfg["W"]}, min_cells=4)
+        # (c0 = 0.001 ran to an 'unstable' stop blaming cfl and alpha; c0 = 1 'completed' with a
+        # floor pressure 96 % off: review helper)
+        check_sound_speed(cfg["c0"], math.sqrt(9.81 * cfg["H"]), "the column's speed scale sqrt(g H) =")
 
     def build(self, cfg):
         dx, H, W = cfg["dx"], cfg["H"], cfg["W"]

@@ -245,6 +245,11 @@ class StokesScene(Scene):
 
     def check(self, cfg):
         dx = cfg["dx"]
+        if cfg["floor"] == "particles" and cfg["layers"] < 2:
+            # one layer under a moving floor lets the water through (stokes-73.5 dx 0.75: a row
+            # 'left the domain' below the floor at t = 5.1 s; review helper)
+            raise ConfigError(f"parameter 'layers': value {cfg['layers']!r} wall layer under the moving floor "
+                              f"lets the water through; allowed: layers >= 2")
         if cfg["H"] / dx < 2.0:
             raise ConfigError(f"parameter 'dx': value {dx!r} is too coarse for H = {cfg['H']!r} m; "
                               f"allowed: dx <= H/2 = {cfg['H'] / 2!r}")

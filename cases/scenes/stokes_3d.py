@@ -60,6 +60,7 @@ from .stokes import (GAUGE_BASE, N_GAUGES, REPORT_VARIANTS, TRACER_DEPTHS, Stoke
                      StokesScene, _rms, gauge_eta)
 
 CROSS = N_GAUGES  #: index of the gauge on g0's crest line (L/3 across the heading)
+MAX_PERIODS = 100  #: the longest periodic length a heading may make, in wave lengths
 
 
 def _lattice_3d(n, spacing, z0):
@@ -114,6 +115,13 @@ class Stokes3D(StokesScene):
         wave = self.wave(cfg)
         Lx, Ly = self.lengths(cfg, wave)
         for name, lp in (("x", Lx), ("y", Ly)):
+            if lp > MAX_PERIODS * cfg["L"]:
+                # a heading near an axis: no dx fits (heading 0.001 degrees, L / sin = 4.2e6 m,
+                # was refused as 'does not fit in memory ... a larger dx'; review helper)
+                raise ConfigError(f"parameter 'heading': value {cfg['heading']!r} degrees makes the periodic "
+                                  f"length along {name} {lp:.6g} m, over {MAX_PERIODS} wave lengths; allowed: "
+                                  f"0 or 90 (the tank's width along the crests is 'width'), or a heading whose "
+                                  f"L / |cos| and L / |sin| stay under {MAX_PERIODS} L")
             if lp / cfg["dx"] < 16:
                 raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} leaves fewer than 16 cells "
                                   f"along {name} (periodic length {lp:.6g} m); allowed: dx <= "

@@ -77,6 +77,13 @@ def test_coupled_particle_frames_have_the_fluid_fields():
     # the gate's refusals name the value and the bound (the built column, Hw in whole spacings)
     ("dam-break-gate", {"dx": 0.0125, "L_gate": 0.139}, r"'L_gate': value 0\.139 m .*height 0\.1375 m"),
     ("dam-break-gate", {"dx": 0.02}, r"'dx': value 0\.02 leaves the gate .* fewer than 4 elements; allowed: dx <= 0\.0195"),
+    # (review helpers' stress runs) a hydrostatic tank below its sound speed ran to an
+    # 'unstable' stop blaming cfl and alpha; one wall layer under a moving floor let the water
+    # through; a heading near an axis was refused as 'a larger dx' that no dx could meet
+    ("hydrostatic", {"c0": 1.0}, r"'c0': value 1\.0 m/s is below 5 x the column's speed scale"),
+    ("stokes-73.5", {"layers": 1}, r"'layers': value 1 wall layer under the moving floor .*layers >= 2"),
+    ("stokes-73.5-3d", {"dx": 1.5, "heading": 0.001, "width": 24.0}, r"'heading': value 0\.001 degrees makes "
+                                                                        r"the periodic length"),
 ])
 def test_scene_refuses_what_its_metrics_cannot_use(name, over, words):
     with pytest.raises(ConfigError, match=words):
@@ -157,3 +164,23 @@ def test_floating_box_released_at_its_draft_has_no_heave_period(tmp_path):
     assert all(np.isnan(m[k]) for k in ("heave_period", "heave_period_error_rel", "heave_zeta",
                                          "heave_period_crossings"))
     assert np.isfinite(m["draft_error_rel"])
+
+
+def test_a_structure_leaving_the_water_stops_the_run(tmp_path):
+    """A gate of E = 1 Pa fell through the tank's floor, 18.5 m in 2 s, and the run
+    'completed' (review helper): a structure node outside the fluid's domain stops it as
+    unstable, naming the node."""
+    from cases.runner import RunFailed, run
+    with pytest.raises(RunFailed, match=r"interface node \d+ of the structure .* left the fluid's domain"):
+        run(get("dam-break-gate"), {"dx": 0.01, "t_end": 0.3, "E": 1.0, "output_dt": 0.0, "progress_s": 0.0},
+            tmp_path, quiet=True)
+
+
+def test_a_light_plate_whose_contact_sets_a_small_step_runs(tmp_path):
+    """rho_s = 1 kg/m^3: the contact's bound makes the coupled step 1/1000 of the fluid's own
+    from the first window. The fluid's dt floor is relative to the first step taken, so that
+    is no collapse (measured against the fluid's own first step it stopped at step 0)."""
+    from cases.runner import run
+    s = run(get("plate-hydrostatic"), {"dx": 0.1, "t_end": 0.005, "rho_s": 1.0, "output_dt": 0.0,
+                                       "progress_s": 0.0}, tmp_path, quiet=True)
+    assert s["status"] == "completed" and s["steps"] > 1000
