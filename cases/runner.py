@@ -364,6 +364,12 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
                     with view() as whole:
                         metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()} if whole else {}
                     metrics = _from_root(metrics)
+                nan = sorted(k for k, v in metrics.items() if not math.isfinite(v))
+                if nan and not message:
+                    # (a level gauge that lost the surface, a window with too few samples: NaN
+                    # metrics under 'completed' said nothing; a review helper's stress runs)
+                    message = (f"no value (NaN) for {', '.join(nan[:6])}{', ...' if len(nan) > 6 else ''}: the data "
+                               f"their windows need is not in this run (the scene's docstring says what each needs)")
     except BaseException as exc:  # Ctrl-C or a bug: keep the record of the run, then re-raise
         if _world_size() > 1:
             # the record needs collective calls (counts, gathers) that the other ranks, still

@@ -135,7 +135,8 @@ def test_cantilever_free_phase_too_short_for_its_fft():
     m = s["metrics"]
     assert np.isnan(m["freq1_error_rel"])
     assert abs(m["freq2_error_rel"] - m["freq2_eig_error_rel"]) < 2e-3
-    assert m["deflection_error_rel"] < 1e-2 and s["message"] == ""
+    assert m["deflection_error_rel"] < 1e-2
+    assert s["message"].startswith("no value (NaN) for freq1_error_rel:")  # and why, in words
 
 
 @pytest.mark.parametrize("over, words", [
