@@ -213,6 +213,11 @@ class Scene:
         and `cases report` refuses it."""
         return 0.0
 
+    def ran_long_enough(self, model: Model, cfg: dict[str, Any]) -> bool:
+        """The run reached metrics_from: decided by the run's end, not its last sample, which
+        may fall up to sample_dt before it."""
+        return model.t >= self.metrics_from(cfg) * (1.0 - 1e-9)
+
     def metrics(self, model: Model, series: dict[str, dict[str, np.ndarray]],
                 cfg: dict[str, Any]) -> dict[str, float]:
         """Scene metrics from the final model and the recorded series (name -> column arrays)."""

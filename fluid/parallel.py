@@ -485,8 +485,7 @@ class ParallelSolver(FluidSolver):
 
     def _scalars(self) -> dict:
         return dict(t=np.array(self.t), steps=np.array(self.steps), dt=np.array(self.dt),
-                    dt_first=np.array(self.dt_first),
-                    dt_taken_first=np.array(self.dt_taken_first if self.dt_taken_first is not None else self.dt))
+                    dt_first=np.array(self.dt_first))
 
     def state(self) -> dict[str, np.ndarray]:
         """The full state on rank 0 (rows in gid order, the keys of a serial state); rank > 0

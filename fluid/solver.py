@@ -222,8 +222,7 @@ class FluidSolver:
         self._continuity()  # the XSPH correction of the first drift
         self._momentum()
         self.dt = self._next_dt()
-        self.dt_first = self.dt
-        self.dt_taken_first = None  # the first step's dt (a caller's, e.g. a coupling's, or ours)
+        self.dt_first = self.dt  # the first step's dt once it is taken (step: a caller's, or ours)
 
     def _check_state(self, cfg: FluidConfig, P: Particles) -> None:
         """ValueError naming the particle, the field and its value for a start the solver cannot
@@ -418,16 +417,16 @@ class FluidSolver:
         """One leap-frog step (integrator.py, stages 1-5) and the stability checks."""
         cfg, P = self.cfg, self.P
         dt = self.dt
-        if self.dt_taken_first is None:
-            self.dt_taken_first = dt
-        if not dt >= cfg.dt_floor * self.dt_taken_first:
+        if self.steps == 0:
+            self.dt_first = dt
+        if not dt >= cfg.dt_floor * self.dt_first:
             # a caller may lower dt (the coupling's agreed step): the floor holds for it too,
             # relative to the first step taken (a coupled run's first step may be far below the
             # fluid's own when a light structure's contact sets it: that is no collapse)
             raise StabilityError(
                 f"unstable at step {self.steps}, t = {self.t:.6g} s: the time step given, {dt:.3e} s "
                 f"(set on the solver, e.g. a coupling's agreed step), is below dt_floor = {cfg.dt_floor} x "
-                f"the first step taken, {self.dt_taken_first:.3e} s")
+                f"the first step taken, {self.dt_first:.3e} s")
         half = 0.5 * dt
         # first, so that a step stopped anywhere (in the list build too, which reorders and
         # migrates rows) leaves the state it started from
@@ -498,7 +497,6 @@ class FluidSolver:
             st.update(t=np.array(self._last_good_t), steps=np.array(self._last_good_steps),
                       dt=np.array(self._last_good_dt))
         st["dt_first"] = np.array(self.dt_first)
-        st["dt_taken_first"] = np.array(self.dt_taken_first if self.dt_taken_first is not None else self.dt)
         return st
 
     def _fail(self, i: int, what: str) -> None:
@@ -568,8 +566,7 @@ class FluidSolver:
         self.search.x_build = np.zeros((0, 3))
         st = self.P.state()
         st.update(t=np.array(self.t), steps=np.array(self.steps), dt=np.array(self.dt),
-                  dt_first=np.array(self.dt_first),
-                  dt_taken_first=np.array(self.dt_taken_first if self.dt_taken_first is not None else self.dt))
+                  dt_first=np.array(self.dt_first))
         return st
 
     def load_state(self, st: dict[str, np.ndarray]) -> None:
@@ -579,8 +576,6 @@ class FluidSolver:
         self.steps = int(st["steps"])
         self.dt = float(st["dt"])
         self.dt_first = float(st["dt_first"])
-        # (a restart file without it: the first step's dt of a fluid alone)
-        self.dt_taken_first = float(st["dt_taken_first"]) if "dt_taken_first" in st else self.dt_first
         self.search.x_build = np.zeros((0, 3))  # forces a rebuild before the next step
         if self.cfg.xsph > 0:
             self._dx_xsph = self.P.dx_xsph  # a larger state grew the arrays (the next step reads it first)

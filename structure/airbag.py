@@ -130,8 +130,7 @@ class Airbag:
         g = self.gamma if self.mode == "adiabatic" else 1.0
         s = kernels.mass_scaled_norm2(self.nodes, self._f_unit, m, free, ndn)
         for idx, b in bodies:
-            s += kernels.body_scaled_norm2(idx, self._f_unit, self._x_local, b.x, b.mass,
-                                           float(np.min(np.atleast_1d(b.Ib))))
+            s += kernels.body_scaled_norm2(idx, self._f_unit, self._x_local, b.x, b.mass, b.I_min)
         return g * self.p / self.V * s
 
     def update_gas(self, t: float, dt: float):

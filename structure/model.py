@@ -514,7 +514,7 @@ class Structure:
         q = np.ones(self.n_nodes)
         for b in self.rigid_bodies:
             qt = mn[b.nodes, 0] / b.point_masses(b.r0)
-            qr = mn[b.nodes, d:].max(axis=1) / float(np.min(np.atleast_1d(b.Ib))) if ndn > d \
+            qr = mn[b.nodes, d:].max(axis=1) / b.I_min if ndn > d \
                 else np.zeros(len(b.nodes))
             q[b.nodes] = np.maximum(q[b.nodes], np.maximum(qt, qr))
         if not (q > 1.0).any():

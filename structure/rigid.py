@@ -223,12 +223,16 @@ class RigidBody:
         c, s = np.cos(self.angle), np.sin(self.angle)
         return np.array([[c, -s], [s, c]])
 
+    @property
+    def I_min(self) -> float:
+        """The least principal moment of inertia [kg m^2] (2D: the one)."""
+        return float(np.min(np.atleast_1d(self.Ib)))
+
     def point_masses(self, r: np.ndarray) -> np.ndarray:
         """The translational mass the body shows at points r from its CG (n, dim):
         1 / (1/m + |r|^2 / I_min), a bound for any direction of a force there (what a contact
         spring or an element attached at a body node acts on)."""
-        I = float(np.min(np.atleast_1d(self.Ib)))
-        return 1.0 / (1.0 / self.mass + (np.asarray(r) ** 2).sum(axis=1) / I)
+        return 1.0 / (1.0 / self.mass + (np.asarray(r) ** 2).sum(axis=1) / self.I_min)
 
     @property
     def omega_space(self):

@@ -212,7 +212,7 @@ class CylinderDrop(Scene):
                    Cs_max=nan, **{f"Cs_mean_{a:g}_{b:g}": nan for a, b in self.windows})
         x1 = 0.1 if self.rigid else min(0.1, float(sD[-1]))
         win = (sD > 0) & (sD <= x1)
-        if win.sum() >= 5 and x1 > 0 and model.t >= self.metrics_from(cfg) * (1 - 1e-9):
+        if win.sum() >= 5 and x1 > 0 and self.ran_long_enough(model, cfg):
             out["Cs_mean"] = float(np.mean(Cs[win]))
             out["Cs_CW_mean"] = cs_campbell_weynberg_mean(x1)
             # the fit is for a constant entry speed: the elastic ring slows down (4.43 -> 0.4-0.8

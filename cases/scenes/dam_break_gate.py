@@ -178,7 +178,7 @@ class DamBreakGate(Scene):
         k, j = int(np.argmax(dxs)), int(np.argmax(dys))
         tip = {"tip_dx_max": float(dxs[k]), "t_tip_dx_max": float(t[k]), "tip_dy_min": float(np.min(dys)),
                "tip_dy_max": float(dys[j]), "t_tip_dy_max": float(t[j])}
-        if model.t < self.metrics_from(cfg) * (1 - 1e-9):
+        if not self.ran_long_enough(model, cfg):
             tip = dict.fromkeys(tip, math.nan)
         return {**tip, "substeps": float(np.max(series["gauges.csv"]["substeps"])),
                 "crossings": float(series["coupling.csv"]["crossings"][-1]),

@@ -413,7 +413,7 @@ class FloatingBox(Scene):
         nan = math.nan
         out.update(heave_period=nan, heave_period_error_rel=nan, heave_zeta=nan, heave_fit_rms_rel=nan,
                    heave_period_crossings=nan)
-        if model.t < cfg["fit_periods"] * T_ref * (1 - 1e-9) or win.sum() < 20:
+        if not self.ran_long_enough(model, cfg) or win.sum() < 20:
             return out
         fit = fit_heave(t[win], yb[win], T_ref)
         if fit is None:

@@ -198,7 +198,7 @@ class PlateHydrostatic(Scene):
         t = np.asarray(g["t"])
         # the last half; a run shorter than metrics_from (the half holds less than one swing
         # of the acoustic mode) writes NaN
-        late = t >= 0.5 * t[-1] if model.t >= self.metrics_from(cfg) * (1 - 1e-9) else np.zeros(t.size, dtype=bool)
+        late = t >= 0.5 * t[-1] if self.ran_long_enough(model, cfg) else np.zeros(t.size, dtype=bool)
         w_ref = plate_deflection_ref(cfg["L"], cfg["Hw"], cfg["h"], cfg["E"], cfg["nu"], cfg["rho_s"])
 
         def mean(col):

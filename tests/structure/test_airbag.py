@@ -216,3 +216,33 @@ def test_bag_carrying_a_light_rigid_body_is_stable_at_its_stable_step():
     print(f"bag with a light body: stable_dt {s.stable_dt():.3e}, max |V/V0 - 1| first / last 300 steps "
           f"{max(dv[:300]):.2e} / {max(dv[-300:]):.2e}")
     assert max(dv[-300:]) < 1.2 * max(dv[:300]) < 1e-4
+
+
+def test_gas_stiffness_bound_is_the_derivative_of_the_pressure_load():
+    """omega2 (the stable step's gas term) against the gas stiffness by finite differences:
+    at p = p_ambient the follower part (p - p_amb) da/dx vanishes and dF/dx = -gamma (p / V)
+    a a^T exactly; its largest mass-scaled eigenvalue, from the difference quotients of
+    refresh(), equals gamma (p / V) sum |a_i|^2 / m_i (isentropic and isothermal)."""
+    for mode in ("adiabatic", "isothermal"):  # gamma_eff 1.4 / 1
+        s = Structure(StructureMesh.sphere(R0, refine=1))
+        s.add_membranes(MembraneSection(Material(E, NU, RHO), T_F))
+        bag = s.add_airbag("surface", R_gas=RG, T=TG, p_ambient=PA, mode=mode, gamma=1.4)
+        s.finalize()
+        x0 = s.x.copy()
+        nd = 3 * s.n_nodes
+        m = s.m.reshape(-1, s.ndn)[:, :3].ravel()
+        K = np.zeros((nd, nd))
+        eps = 1e-7 * R0
+        for j in range(nd):
+            col = []
+            for sign in (1.0, -1.0):
+                x = x0.copy()
+                x.reshape(-1)[j] += sign * eps
+                f = np.zeros(s.n_nodes * s.ndn)
+                bag.refresh(x, f, s.ndn)
+                col.append(f.reshape(-1, s.ndn)[:, :3].ravel())
+            K[:, j] = -(col[0] - col[1]) / (2 * eps)
+        bag.refresh(x0, np.zeros(s.n_nodes * s.ndn), s.ndn)  # back to the start (p = p_amb)
+        lam = np.linalg.eigvalsh(K / np.sqrt(np.outer(m, m))).max()
+        print(f"{mode}: omega2 {bag.omega2(s.m, s.free, s.ndn):.6e}, finite differences {lam:.6e}")
+        assert abs(bag.omega2(s.m, s.free, s.ndn) / lam - 1) < 1e-5
