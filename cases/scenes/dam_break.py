@@ -12,7 +12,11 @@ Sketch (2D, y up; 3D adds a width in z):
 
 The column starts hydrostatic at rest against the left wall (Martin & Moyce 1952, Phil. Trans.
 R. Soc. A 244; their a = 2.25 in = 0.05715 m). ``front.csv`` records x_front(t): the largest x of
-the fluid particles within two spacings of the floor. Metrics: front position at the
+the fluid particles within two spacings of the floor; with a kernel wider than h = 1.3 dx the
+band widens with h, to 2 dx h / (1.3 dx), because the surge's tip rides on the wall rows'
+repulsion about 1.2 h above the floor (1.6 dx at h = 1.3 dx, 2.5 dx at h = 2 dx: a band of two
+spacings then holds only the water behind the tip, and the front lagged, Z = 1.04 for 3.6 at
+T = 3, front_error_rel 0.72 at dx = a/10). Metrics: front position at the
 dimensionless times T = t sqrt(2 g / a) = 1, 2, 3 in units of a (Z = x_front / a), and
 ``front_error_rel``, the largest |Z - Z_MM| / Z_MM at those times against Martin & Moyce's
 measurements for n^2 = 2, a = 2.25 in (their figure, as digitised in Koshizuka & Oka 1996,
@@ -89,7 +93,7 @@ class DamBreak(Scene):
         if self.dim == 3:
             lo[2], hi[2] = -m, cfg["width"] * a + m
         fc.domain = (tuple(lo), tuple(hi))
-        return DamBreakModel(FluidSolver(fc, P), cfg["dx"])
+        return DamBreakModel(FluidSolver(fc, P), front_band(cfg["dx"], cfg["h_factor"]))
 
     def metrics_from(self, cfg):
         """T = t sqrt(2 g / a) = 3, the last of the front's reference times."""
@@ -113,16 +117,23 @@ class DamBreak(Scene):
         return out
 
 
+def front_band(dx: float, h_factor: float) -> float:
+    """Height [m] of the band above the floor whose fluid rows make the front: two spacings,
+    widened in proportion to h beyond h = 1.3 dx (the tip's stand-off on the wall rows scales
+    with h)."""
+    return 2.0 * dx * max(1.0, h_factor / 1.3)
+
+
 class DamBreakModel(FluidModel):
-    def __init__(self, solver, dx):
+    def __init__(self, solver, band):
         super().__init__(solver)
-        self.dx = dx
+        self.band = band
 
     def sample(self):
         P = self.solver.P
         n = P.n_local
         up = self.solver.cfg.up
-        f = (P.kind[:n] == Kind.FLUID) & (P.x[:n, up] < 2.0 * self.dx)
+        f = (P.kind[:n] == Kind.FLUID) & (P.x[:n, up] < self.band)
         x_front = float(P.x[:n, 0][f].max()) if f.any() else float("nan")
         return {"front.csv": {"x_front": x_front, "ekin": self.solver.kinetic_energy()}}
 

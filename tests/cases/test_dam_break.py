@@ -60,3 +60,26 @@ def test_dam_break_energy_never_grows():
     released = E0 - E.min()
     assert released > 1e-3  # J per metre: the column has fallen
     assert (E - E0).max() < 0.001 * released, ((E - E0).max(), released)
+
+
+def test_front_band_holds_the_tip_of_a_wide_kernel(tmp_path):
+    """With h = 2 dx the surge's tip rides about 2.5 dx above the floor (1.2 h, on the wall
+    rows' repulsion), out of a band of two spacings: the front then lagged at Z = 1.04 for 3.4
+    at T = 3 (front_error_rel 0.72, a/10). The band widens with h (dam_break.front_band); the
+    front is then the tip of the water, within a cell of the largest x of any fluid row."""
+    from fluid.particles import Kind
+    from cases.scenes.dam_break import front_band
+    a = 0.05715
+    assert front_band(a / 10, 1.3) == 2 * a / 10  # the issue's band at the default kernel
+    t3 = 3.0 / math.sqrt(2 * 9.81 / a)
+    sc = get("dam-break")
+    cfg = sc.resolve({"dx": str(a / 10), "h_factor": "2.0"})
+    model = sc.build(cfg)
+    S = model.solver
+    while S.t < t3:
+        S.step()
+    n = S.P.n_local
+    x_tip = S.P.x[:n, 0][S.P.kind[:n] == Kind.FLUID].max()
+    x_front = model.sample()["front.csv"]["x_front"]
+    assert x_tip - x_front < a / 10, (x_tip, x_front)
+    assert 3.0 < x_front / a < 1.0 + 2 * 3.0
