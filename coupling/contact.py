@@ -350,7 +350,8 @@ def _react_2d(f_nodes, xn, a, b, s, px, py, Fx, Fy, nx, ny, L):
 
 @njit(cache=True)
 def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, zeta_w,
-               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, prev, nxt, k_nodes, end_e=0.0):
+               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, prev, nxt, k_nodes, end_e=0.0,
+               through=None, dt=0.0):
     """Penalty node-to-segment contact (module docstring) for rows r0 <= i < r1 (fluid
     kind only). Adds F_i / m_i to a_out[i] and -F_i to f_nodes (3 components, z = 0).
     stats: [0] contacts, [1] max delta / h_c, [2] particles behind a one-sided face,
@@ -361,8 +362,14 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
     with the weights of q (columns 0-8; the lumped contact stiffness the sub-cycled structure
     uses) and m_i omega_c^2 u (u.v_i) (columns 9-11: the rate at which the particle's motion
     changes the force).
-    end_e: half-thickness of a flat free end (_vertex_2d; 0: round ends)."""
+    end_e: half-thickness of a flat free end (_vertex_2d; 0: round ends).
+    through (1,), if given: through[0] = max(through[0], delta / h_c) over the contacts with
+    two-sided faces (the fraction of their layer crossed; their delta never exceeds h_c, so
+    stats[1] cannot show a particle about to cross the mid-surface), 1 + d / h_c for one that
+    crossed the face in the last drift of dt > 0 (x - tau v_rel, tau = d / v_rel,n < dt, on
+    the face): a drift may be h_c / 2 long (Contact.dt_limit) and jump the band |d| < 0.1 h_c."""
     ncont = 0
+    dmax2 = 0.0
     dmax = 0.0
     behind = 0
     fsum = 0.0
@@ -408,8 +415,18 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             delta = hc - d
             ux = sgn * nx
             uy = sgn * ny
-            vr = (v[i, 0] - ((1.0 - s) * vn[a, 0] + s * vn[b, 0])) * ux + \
-                 (v[i, 1] - ((1.0 - s) * vn[a, 1] + s * vn[b, 1])) * uy
+            wx = v[i, 0] - ((1.0 - s) * vn[a, 0] + s * vn[b, 0])
+            wy = v[i, 1] - ((1.0 - s) * vn[a, 1] + s * vn[b, 1])
+            vr = wx * ux + wy * uy
+            if two_sided[f]:
+                fr = delta / hc
+                # on this side for less than the last drift (d < dt vr): it crossed the face
+                # line, at s - tau (w . t) / L^2 (tau = d / vr before now; t / L = (-n_y, n_x))
+                if dt > 0.0 and dt * vr > d:
+                    sh = s - (d / vr) * (ny * -wx + nx * wy) / L
+                    if 0.0 <= sh <= 1.0:
+                        fr = 1.0 + d / hc
+                dmax2 = max(dmax2, fr)
             acc = w2 * delta - zeta_w * vr
             if acc <= 0.0:
                 continue
@@ -431,6 +448,8 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
     stats[1] = max(stats[1], dmax)
     stats[2] += behind
     stats[3] += fsum
+    if through is not None:
+        through[0] = max(through[0], dmax2)
 
 @njit(cache=True)
 def _add_k2(k_nodes, a, k, ux, uy, vu):
@@ -533,7 +552,7 @@ SAME_PLANE = 1.0 - 1e-6   #: u_f . u_g above this: faces f, g are one surface at
 
 @njit(cache=True)
 def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, zeta_w,
-               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, k_nodes, ci, cr):
+               lo, inv_cell, ncell, start, items, a_out, f_nodes, stats, k_nodes, ci, cr, through=None, dt=0.0):
     """Penalty node-to-triangle contact; as penalty_2d with barycentric weights. The force is
     along n and p - q is along n, so force and moment are conserved without a couple.
 
@@ -543,8 +562,10 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
     vertex). A candidate g is dropped when another candidate f of the same plane (u_f . u_g >
     SAME_PLANE) has a support containing g's, larger, or equal and f < g. So a particle over an
     edge or a node of a flat surface is held by exactly one face, and round-off at the
-    tolerance cannot count it twice (the face that sees it inside wins)."""
+    tolerance cannot count it twice (the face that sees it inside wins). through: as in
+    penalty_2d (two-sided faces)."""
     ncont = 0
+    dmax2 = 0.0
     dmax = 0.0
     behind = 0
     fsum = 0.0
@@ -654,6 +675,30 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             vr = 0.0
             for k in range(3):
                 vr += (v[i, k] - (wa * vn[ia, k] + wb * vn[ib, k] + wc * vn[ic, k])) * cu[j, k]
+            if two_sided[g]:
+                fr = delta / hc
+                if dt > 0.0 and dt * vr > cd[j]:     # crossed the face plane in the last drift
+                    tau = cd[j] / vr
+                    hx = x[i, 0] - xn[ia, 0] - tau * (v[i, 0] - (wa * vn[ia, 0] + wb * vn[ib, 0] + wc * vn[ic, 0]))
+                    hy = x[i, 1] - xn[ia, 1] - tau * (v[i, 1] - (wa * vn[ia, 1] + wb * vn[ib, 1] + wc * vn[ic, 1]))
+                    hz = x[i, 2] - xn[ia, 2] - tau * (v[i, 2] - (wa * vn[ia, 2] + wb * vn[ib, 2] + wc * vn[ic, 2]))
+                    e1x = xn[ib, 0] - xn[ia, 0]
+                    e1y = xn[ib, 1] - xn[ia, 1]
+                    e1z = xn[ib, 2] - xn[ia, 2]
+                    e2x = xn[ic, 0] - xn[ia, 0]
+                    e2y = xn[ic, 1] - xn[ia, 1]
+                    e2z = xn[ic, 2] - xn[ia, 2]
+                    d11 = e1x * e1x + e1y * e1y + e1z * e1z
+                    d12 = e1x * e2x + e1y * e2y + e1z * e2z
+                    d22 = e2x * e2x + e2y * e2y + e2z * e2z
+                    r1_ = hx * e1x + hy * e1y + hz * e1z
+                    r2_ = hx * e2x + hy * e2y + hz * e2z
+                    den = d11 * d22 - d12 * d12
+                    hb = (d22 * r1_ - d12 * r2_) / den
+                    hcc = (d11 * r2_ - d12 * r1_) / den
+                    if hb >= -BARY_TOL and hcc >= -BARY_TOL and 1.0 - hb - hcc >= -BARY_TOL:
+                        fr = 1.0 + cd[j] / hc
+                dmax2 = max(dmax2, fr)
             acc = w2 * delta - zeta_w * vr
             if acc <= 0.0:
                 continue
@@ -684,6 +729,8 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
     stats[1] = max(stats[1], dmax)
     stats[2] += behind
     stats[3] += fsum
+    if through is not None:
+        through[0] = max(through[0], dmax2)
 
 
 @njit(cache=True)
@@ -973,6 +1020,9 @@ class Contact:
                     self.nxt[f] = g
                     self.prev[g] = f
         self.stats = np.zeros(5)
+        # the largest delta / h_c against a two-sided face in the last call (penalty_2d):
+        # 1 at its mid-surface, where a particle goes over to the other side's push
+        self.through = np.zeros(1)
         self.ties = None
         self.completion = None
         self.crossings = 0
@@ -1051,6 +1101,25 @@ class Contact:
         return len(gids)
 
     # -- forces ---------------------------------------------------------------------------
+    def check_penetration(self, deepest: float, through: float) -> None:
+        """StabilityError when a particle is 90 % of the way through its contact layer:
+        deepest (stats[1], delta / h_c) past 0.9 (1 + depth / h_c) (one-sided faces: the layer
+        reaches ``depth`` behind the face), or through (delta / h_c against two-sided faces)
+        past 0.9: their push changes sign at the mid-surface, so a particle that gets there
+        is pushed on through the structure (at 8 m/s against omega_c h_c = 7.7 m/s it came
+        out on the far side at 8.4 m/s and the run went on; review helper)."""
+        if deepest > 0.9 * (1.0 + self.depth / self.hc):
+            raise StabilityError(
+                f"contact: a particle penetrated {deepest * self.hc:.3e} m into a face (contact "
+                f"thickness {self.hc:.3e} m, depth {self.depth:.3e} m); raise the contact 'speed' "
+                f"(now {self.cfg.speed!r} m/s) or 'omega' (now {self.omega:.4g} 1/s)")
+        if through > 0.9:
+            what = (f"crossed a two-sided face (now {(through - 1.0) * self.hc:.3e} m behind it)" if through > 1.0
+                    else f"came within {(1.0 - through) * self.hc:.3e} m of a two-sided face, about to cross it")
+            raise StabilityError(
+                f"contact: a particle {what} (contact thickness {self.hc:.3e} m); raise the contact 'speed' "
+                f"(now {self.cfg.speed!r} m/s) or 'omega' (now {self.omega:.4g} 1/s)")
+
     def compute(self, P, xn3, vn3, a_out, f_nodes, rows=None, dt_cross: float = 0.0, check: bool = True,
                 k_nodes=None) -> None:
         """Contact accelerations of particle rows [r0, r1) (default all local rows) into
@@ -1070,17 +1139,18 @@ class Contact:
         self.grid.build(xn3, self.dim)
         g = self.grid
         self.stats[:] = 0.0
+        self.through[0] = 0.0
         if self.dim == 2:
             penalty_2d(P.x, P.v, P.m, P.kind, r0, r1, xn3, vn3, self.faces, self.two_sided, self.hc, self.depth,
                        self.w2, self.zeta_w, g.lo, g.inv_cell, g.ncell, g.start, g.items, a_out, f_nodes,
-                       self.stats, self.prev, self.nxt, k_nodes, self.end_e)
+                       self.stats, self.prev, self.nxt, k_nodes, self.end_e, self.through, float(dt_cross))
         else:
             if self._ci.shape[0] < g.max_per_cell:
                 self._ci = np.zeros((2 * g.max_per_cell, 5), np.int64)
                 self._cr = np.zeros((2 * g.max_per_cell, 8))
             penalty_3d(P.x, P.v, P.m, P.kind, r0, r1, xn3, vn3, self.faces, self.two_sided, self.hc, self.depth,
                        self.w2, self.zeta_w, g.lo, g.inv_cell, g.ncell, g.start, g.items, a_out, f_nodes,
-                       self.stats, k_nodes, self._ci, self._cr)
+                       self.stats, k_nodes, self._ci, self._cr, self.through, float(dt_cross))
         if self.completion is not None:
             self._complete(P, xn3, vn3, a_out, f_nodes, r0, r1, dt_cross)
         if self.ties is not None and len(self.ties[0]):
@@ -1088,11 +1158,8 @@ class Contact:
             tg, tf, ts, td = self.ties
             tied_2d(P.x, P.v, P.m, self.row_of_gid, r0, r1, tg, tf, ts, td, xn3, vn3, self.faces,
                     self.w2, self.zeta_w, a_out, f_nodes, k_nodes)
-        if check and self.stats[1] > 0.9 * (1.0 + self.depth / self.hc):
-            raise StabilityError(
-                f"contact: a particle penetrated {self.stats[1] * self.hc:.3e} m into a face (contact "
-                f"thickness {self.hc:.3e} m, depth {self.depth:.3e} m); raise the contact 'speed' "
-                f"(now {self.cfg.speed!r} m/s) or 'omega' (now {self.omega:.4g} 1/s)")
+        if check:
+            self.check_penetration(self.stats[1], self.through[0])
         if dt_cross > 0 and self.dim == 2:
             self.crossings += crossings_2d(P.x, P.v, P.kind, r0, r1, dt_cross, xn3, self.faces,
                                            g.lo, g.inv_cell, g.ncell, g.start, g.items)

@@ -307,15 +307,17 @@ class FluidSide:
         in rank order); the penetration check of Contact.compute on the global maximum."""
         C = self.contact
         st = C.stats
-        g = self.tr.fluid_gather([st[0], st[1], st[2], st[3], st[4], float(new_local)])
+        vals = [st[0], st[1], st[2], st[3], st[4], float(new_local)]
+        two = bool(C.two_sided.any())     # the same faces on every rank: the same vector length
+        if two:
+            vals.append(float(C.through[0]))
+        g = self.tr.fluid_gather(vals)
         st[0], st[2], st[3], st[4] = g[:, 0].sum(), g[:, 2].sum(), g[:, 3].sum(), g[:, 4].sum()
         st[1] = g[:, 1].max()
         C.crossings = int(crossings_before + g[:, 5].sum())
-        if st[1] > 0.9 * (1.0 + C.depth / C.hc):
-            raise ContactStabilityError(
-                f"contact: a particle penetrated {st[1] * C.hc:.3e} m into a face (contact "
-                f"thickness {C.hc:.3e} m, depth {C.depth:.3e} m); raise the contact 'speed' "
-                f"(now {C.cfg.speed!r} m/s) or 'omega' (now {C.omega:.4g} 1/s)")
+        if two:
+            C.through[0] = g[:, 6].max()
+        C.check_penetration(st[1], C.through[0] if two else 0.0)
 
     def set_totals(self, total: np.ndarray | None) -> None:
         """Nodal totals (n_if, 15) of the exchange: Force and Stiffness summed over the ranks."""
