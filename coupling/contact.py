@@ -837,8 +837,10 @@ def _virtual_positions_2d(xn, faces, vf, vs, voff, vfrac, dl, xv, varea):
 
 
 @njit(cache=True)
-def _point_grid_2d(xv, lo, inv_cell, ncx, ncy, start, items):
-    """Counting sort of the virtual points into the cells of a uniform 2D grid (CSR)."""
+def _point_grid_2d(xv, lo, inv_cell, ncx, ncy, start, items, fill):
+    """Counting sort of the virtual points into the cells of a uniform 2D grid (CSR); fill
+    (at least ncx ncy): the caller's scratch of the fill pointers (kept between calls: a
+    copy of start here was an allocation every fluid step)."""
     nc = ncx * ncy
     for c in range(nc + 1):
         start[c] = 0
@@ -848,7 +850,8 @@ def _point_grid_2d(xv, lo, inv_cell, ncx, ncy, start, items):
         start[cy * ncx + cx + 1] += 1
     for c in range(nc):
         start[c + 1] += start[c]
-    fill = start[:nc].copy()
+    for c in range(nc):
+        fill[c] = start[c]
     for k in range(xv.shape[0]):
         cx = min(max(int(math.floor((xv[k, 0] - lo[0]) * inv_cell)), 0), ncx - 1)
         cy = min(max(int(math.floor((xv[k, 1] - lo[1]) * inv_cell)), 0), ncy - 1)
@@ -1056,7 +1059,8 @@ class Contact:
         self.completion = dict(vf=vf, vs=vs, voff=voff, vfrac=vfrac, dl=float(fc.dx), h=float(fc.h), kid=kid,
                                snorm=sigma(kid, 2, fc.h), gx=float(g[0]), gy=float(g[1]),
                                xv=np.zeros((len(vf), 3)), area=np.zeros(len(vf)),
-                               items=np.zeros(len(vf), np.int64), start=np.zeros(2, np.int64))
+                               items=np.zeros(len(vf), np.int64), start=np.zeros(2, np.int64),
+                               fill=np.zeros(1, np.int64))
         return len(vf)
 
     def _complete(self, P, xn3, vn3, a_out, f_nodes, r0, r1, dt) -> None:
@@ -1070,7 +1074,8 @@ class Contact:
         nc = np.maximum(np.ceil((xv[:, :2].max(axis=0) - lo) / cell).astype(np.int64), 1)
         if C["start"].shape[0] < nc[0] * nc[1] + 1:
             C["start"] = np.zeros(nc[0] * nc[1] + 1, np.int64)
-        _point_grid_2d(xv, lo, 1.0 / cell, nc[0], nc[1], C["start"], C["items"])
+            C["fill"] = np.zeros(nc[0] * nc[1], np.int64)
+        _point_grid_2d(xv, lo, 1.0 / cell, nc[0], nc[1], C["start"], C["items"], C["fill"])
         completion_2d(P.x, P.v, P.rho, P.p, P.m, P.kind, P.n_local, r0, r1, xv, C["vf"], C["vs"], C["area"], xn3,
                       vn3, self.faces, C["kid"], C["h"], C["snorm"], C["gx"], C["gy"], lo, 1.0 / cell, int(nc[0]),
                       int(nc[1]), C["start"], C["items"], float(dt), a_out, f_nodes, self.stats)
