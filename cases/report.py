@@ -16,6 +16,10 @@ moved into the report's folder. The code is compared too (the summary's ``code``
 cases/provenance.py): a run made by other code, or by a version that did not record one, is
 run again. ``rerun=True`` (``--rerun``) runs everything again regardless. Before the first run
 that is timed, a few untimed steps of the cheapest one (``_warm_up``) pay numba's first-use cost.
+
+A run that goes unstable, or that its build refuses (the memory check), gives no row: the
+others still make the table, and after it the report names each such run, its status
+("unstable", "refused") and its message; report.json lists them under ``failed``.
 """
 from __future__ import annotations
 
@@ -118,7 +122,7 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
             tag = f"{vname}_{param}_{val}" if vname else f"{param}_{val}"
             plan.append((vname, val, settings, tag))
     make_folder(out)
-    rows = []
+    rows, failed = [], []  # failed: the runs that are not in the table, and why
     total = len(plan)
     warm = False
     for k, (vname, val, settings, tag) in enumerate(plan, 1):
@@ -133,7 +137,13 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
             try:
                 s = run(scene, settings, out / tag)
             except RunFailed as exc:
-                print(f"{tag}: failed: {exc}")
+                print(f"{tag}: failed: {exc}", flush=True)
+                failed.append(_failure(vname, val, tag, _status(out / tag, "failed"), exc))
+                continue
+            except ConfigError as exc:  # refused at its build (memory, a set-up the checks let
+                # through, its folder): the other runs still make the report
+                print(f"{tag}: refused: {exc}", flush=True)
+                failed.append(_failure(vname, val, tag, "refused", exc))
                 continue
             print(f"{tag}: done in {s['wall_s']:.1f} s", flush=True)
         metrics = {m: (math.nan if v is None else v) for m, v in s["metrics"].items()}  # null in JSON
@@ -147,7 +157,10 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
     for r in rows[1:]:
         metric_names += [k for k in r if k not in FIXED_COLUMNS and k not in metric_names]
     print(format_table(rows, param, metric_names))
-    output.write_json(out / "report.json", {"scene": scene.name, "param": param, "rows": rows})
+    for f in failed:
+        print(f"not in the table: {f['tag']} ({f['status']}): {f['message']}")
+    output.write_json(out / "report.json", {"scene": scene.name, "param": param, "rows": rows,
+                                            "failed": failed})
     written = ["report.json"]
     if _plot(scene, rows, metric_names, out / "report.png"):
         written.append("report.png")
@@ -155,6 +168,19 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
         (out / "report.png").unlink(missing_ok=True)  # an earlier report's plot is not this one
     print(f"report: {out.resolve()} ({', '.join(written)})")
     return rows
+
+
+def _failure(vname: str, val, tag: str, status: str, exc: BaseException) -> dict:
+    """The report's record of a run that gave no row."""
+    return {"variant": vname or "-", "value": val, "tag": tag, "status": status, "message": str(exc)}
+
+
+def _status(folder: Path, default: str) -> str:
+    """The status a run's summary in ``folder`` records ("unstable"), else ``default``."""
+    try:
+        return str(json.loads((folder / "summary.json").read_text())["status"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return default
 
 
 WARM_UP = ".warm-up"

@@ -98,3 +98,33 @@ def test_report_table_columns_stay_aligned_with_long_metric_names():
     head, line = format_table([row], "dx", ["pressure_error_rel", "x"]).splitlines()
     assert len(head) == len(line)
     assert head.index("pressure_error_rel") + len("pressure_error_rel") == line.index("0.1") + 3
+
+
+def test_report_keeps_the_other_runs_when_one_is_refused_or_unstable(tmp_path, capsys):
+    """A run refused at its build (the memory check, after the parameters' checks passed) or
+    gone unstable leaves the other runs in the table, and the report says which failed and
+    why, also in report.json (a refused build ended the whole report with no table and no
+    report.json, an older report's report.json left in place; review helper)."""
+    from fluid.solver import StabilityError
+    from cases.scenes.hydrostatic import Hydrostatic
+
+    class Flaky(Hydrostatic):
+        def build(self, cfg):
+            if cfg["dx"] == 0.05:
+                raise MemoryError("injected: does not fit")
+            model = super().build(cfg)
+            if cfg["dx"] == 0.125:
+                def unstable():
+                    raise StabilityError("injected blow-up")
+                model.step = unstable
+            return model
+
+    (tmp_path / "report.json").write_text('{"rows": ["an older report"]}')
+    rows = report(Flaky(), [0.1, 0.125, 0.05], {"t_end": "0.02", "output_dt": "0", "progress_s": "0"}, tmp_path)
+    assert [r["value"] for r in rows] == [0.1]
+    out = capsys.readouterr().out
+    assert "dx_0.125 (unstable)" in out and "injected blow-up" in out
+    assert "dx_0.05 (refused)" in out and "does not fit" in out
+    data = json.loads((tmp_path / "report.json").read_text())
+    assert [r["value"] for r in data["rows"]] == [0.1]
+    assert [(f["value"], f["status"]) for f in data["failed"]] == [(0.125, "unstable"), (0.05, "refused")]
