@@ -102,9 +102,14 @@ def main(argv=None) -> int:
                 print(f"error: {exc}", file=sys.stderr)
                 return 3
             except KeyboardInterrupt as exc:
-                where = Path(out) / "summary.json"
-                print("\ninterrupted: " + (f"the run's record is in {where}" if where.exists()
-                                           else "before the run started, nothing written"), file=sys.stderr)
+                # the record the runner wrote for this run; a summary.json in ``out`` without it
+                # is an earlier run's (a Ctrl-C while the scene is built leaves the folder as it was)
+                where = getattr(exc, "run_record", None)
+                print("\ninterrupted: " + (f"the run's record is in {where}" if where is not None
+                                           else "before the first step, no record of this run written"
+                                                + (f" (the summary.json in {out} is an earlier run's)"
+                                                   if (Path(out) / "summary.json").exists() else "")),
+                      file=sys.stderr)
                 return 143 if isinstance(exc, Terminated) else 130
             counts = ", ".join(f"{summary[k]} {k}" for k in ("particles", "elements") if summary[k])
             print(f"{scene.name}: {counts}, {summary['ranks']} rank(s), {summary['steps']} steps, "

@@ -390,6 +390,8 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
         if root and (out / "last_good.npz").exists():
             files.add("last_good.npz")
         record(failed, text, {})
+        if root:  # what the command line names as this run's record (cases/__main__.py)
+            exc.run_record = out / "summary.json"
         raise
     if sigint.hit is not None:  # after the last check: the run had ended, nothing was cut short
         late = f"{_DeferredInterrupt.SIGNALS[sigint.hit][2]} arrived after the last step, not acted on"

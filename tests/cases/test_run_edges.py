@@ -272,3 +272,37 @@ def test_a_scene_its_build_refuses_is_a_parameter_error(saved, tmp_path):
     before any work, the folder as it was."""
     refused_untouched(saved, tmp_path, Unbuildable(), r"scene 'hydrostatic' cannot be built with these parameters: "
                                                       r"ValueError: hydrostatic start: the water in the column")
+
+
+def test_ctrl_c_while_building_does_not_name_an_earlier_runs_record(tmp_path, capsys, monkeypatch):
+    """A Ctrl-C while the scene is built leaves the folder as it was, the earlier run's
+    summary.json with it: the command line named that completed record as the interrupted
+    run's ("the run's record is in .../summary.json"; review helper). A Ctrl-C during the
+    steps still names the record it wrote."""
+    from cases.__main__ import main
+    out = tmp_path / "o"
+    run(get("hydrostatic"), BASE, out, quiet=True)
+    earlier = (out / "summary.json").read_text()
+
+    def interrupted(self, cfg):
+        raise KeyboardInterrupt
+    with monkeypatch.context() as m:
+        m.setattr(Hydrostatic, "build", interrupted)
+        assert main(["run", "hydrostatic", "--dx", "0.1", "--t-end", "0.02", "--out", str(out), "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert "record is in" not in err and "no record of this run" in err and "earlier run's" in err
+    assert (out / "summary.json").read_text() == earlier
+
+    build = Hydrostatic.build
+
+    def stops(self, cfg):
+        model = build(self, cfg)
+
+        def step():
+            raise KeyboardInterrupt
+        model.step = step
+        return model
+    monkeypatch.setattr(Hydrostatic, "build", stops)
+    assert main(["run", "hydrostatic", "--dx", "0.1", "--t-end", "0.02", "--out", str(out), "--quiet"]) == 130
+    assert f"the run's record is in {out / 'summary.json'}" in capsys.readouterr().err
+    assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
