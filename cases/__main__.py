@@ -116,6 +116,8 @@ def main(argv=None) -> int:
                   f"{summary['wall_s']:.1f} s wall")
             for k, v in summary["metrics"].items():
                 print(f"  {k:24s} {v:.4g}")
+            if summary["message"]:  # a stop at max_steps before t_end, NaN metrics, a late signal
+                print(f"note: {summary['message']}")
             print(f"output: {out.resolve()} (summary.json, config.json, *.csv, *.pvd for ParaView)")
             return 0
         if args.cmd == "report":

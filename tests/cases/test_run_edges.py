@@ -306,3 +306,16 @@ def test_ctrl_c_while_building_does_not_name_an_earlier_runs_record(tmp_path, ca
     assert main(["run", "hydrostatic", "--dx", "0.1", "--t-end", "0.02", "--out", str(out), "--quiet"]) == 130
     assert f"the run's record is in {out / 'summary.json'}" in capsys.readouterr().err
     assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
+
+
+def test_run_prints_the_summarys_message(tmp_path, capsys):
+    """A completed run whose summary carries a message (stopped at max_steps long before
+    t_end, NaN metrics) printed its metrics as a whole run's, the message only in
+    summary.json (review helper)."""
+    from cases.__main__ import main
+    assert main(["run", "hydrostatic", "--dx", "0.1", "--t-end", "0.5", "--set", "max_steps=2",
+                 "--out", str(tmp_path), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "note: stopped at max_steps = 2" in out and "t_end = 0.5 s" in out
+    assert main(["run", "hydrostatic", "--dx", "0.1", "--t-end", "0.02", "--out", str(tmp_path), "--quiet"]) == 0
+    assert "note:" not in capsys.readouterr().out
