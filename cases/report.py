@@ -100,6 +100,10 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
     if not values:
         raise ConfigError(f"scene '{scene.name}' has no report values; pass --dx or --values")
     values = [allp[param].parse(v) if isinstance(v, str) else allp[param].check(v) for v in values]
+    twice = sorted({v for v in values if values.count(v) > 1}, key=values.index)
+    if twice:  # one folder per value: the repeat reuses the first run, a copy passing for a second timing
+        raise ConfigError(f"parameter '{param}': value {twice[0]!r} is given {values.count(twice[0])} times; "
+                          f"allowed: each value once")
     fixed = dict(fixed or {})
     if param in fixed:
         raise ConfigError(f"report varies '{param}': give its values with --dx/--values, not --set")

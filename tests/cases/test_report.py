@@ -128,3 +128,13 @@ def test_report_keeps_the_other_runs_when_one_is_refused_or_unstable(tmp_path, c
     data = json.loads((tmp_path / "report.json").read_text())
     assert [r["value"] for r in data["rows"]] == [0.1]
     assert [(f["value"], f["status"]) for f in data["failed"]] == [(0.125, "unstable"), (0.05, "refused")]
+
+
+def test_report_refuses_a_value_given_twice(tmp_path):
+    """--dx 0.1,0.10 ran 0.1 once and tabled its reused copy as a second row, a copy passing
+    for a second measurement (review helper): refused before any run, naming the value."""
+    import pytest
+    from cases.scene import ConfigError
+    with pytest.raises(ConfigError, match=r"parameter 'dx': value 0\.1 is given 2 times; allowed: each value once"):
+        report(get("hydrostatic"), ["0.1", "0.05", "0.10"], {"t_end": "0.02"}, tmp_path / "r")
+    assert not (tmp_path / "r").exists()
