@@ -123,6 +123,14 @@ class Stokes3D(StokesScene):
                                   f"0 or 90 (the tank's width along the crests is 'width'), or a heading whose "
                                   f"L / |cos| and L / |sin| stay under {MAX_PERIODS} L")
             if lp / cfg["dx"] < 16:
+                if not math.isfinite(wave.periodic_length("xy".index(name))):
+                    # the length is the 'width' across a heading along an axis: name it (width 1e-6
+                    # was refused as "parameter 'dx' ... allowed: dx <= 6.25e-08", a spacing that
+                    # H/dx and the memory then refuse; review helper)
+                    raise ConfigError(f"parameter 'width': value {cfg['width']!r} m leaves fewer than 16 "
+                                      f"cells along {name} (dx = {cfg['dx']!r} m; {name} runs along the "
+                                      f"crests at heading {cfg['heading']!r}); allowed: width >= 16 dx = "
+                                      f"{16 * cfg['dx']:.6g} m")
                 raise ConfigError(f"parameter 'dx': value {cfg['dx']!r} leaves fewer than 16 cells "
                                   f"along {name} (periodic length {lp:.6g} m); allowed: dx <= "
                                   f"{lp / 16:.6g}")

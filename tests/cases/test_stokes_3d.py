@@ -83,3 +83,15 @@ def test_developed_wave_at_30_degrees_travels_along_its_heading(tmp_path):
         assert m[name] < bound, (name, m[name])
     cols = (tmp_path / "tracers.csv").read_text().splitlines()[0].split(",")
     assert cols[:7] == ["t", "tr0_x", "tr0_y", "tr0_z", "tr0_u", "tr0_v", "tr0_w"]
+
+
+@pytest.mark.parametrize("heading, width, axis", [(90.0, 3.0, "x"), (0.0, 1e-6, "y"), (-180.0, 10.0, "y")])
+def test_a_narrow_width_is_refused_by_its_own_name(heading, width, axis):
+    """Along the crests of a heading parallel to an axis the periodic length is 'width': a width
+    under 16 cells names it and the width allowed (it named 'dx' and offered dx <= width/16, for
+    width 1e-6 'dx <= 6.25e-08', a spacing H/dx and the memory check then refuse)."""
+    with pytest.raises(ConfigError) as exc:
+        get("stokes-73.5-3d").resolve({"dx": 1.0, "heading": heading, "width": width})
+    msg = str(exc.value)
+    assert msg.startswith(f"parameter 'width': value {width!r}"), msg
+    assert f"fewer than 16 cells along {axis}" in msg and "allowed: width >= 16 dx = 16 m" in msg, msg
