@@ -61,6 +61,8 @@ from .stokes import (GAUGE_BASE, N_GAUGES, REPORT_VARIANTS, TRACER_DEPTHS, Stoke
 
 CROSS = N_GAUGES  #: index of the gauge on g0's crest line (L/3 across the heading)
 MAX_PERIODS = 100  #: the longest periodic length a heading may make, in wave lengths
+#: the least angle between a heading and an axis [degrees] (|sin| >= 1/MAX_PERIODS)
+AXIS_GAP_DEG = math.degrees(math.asin(1.0 / MAX_PERIODS))
 
 
 def _lattice_3d(n, spacing, z0):
@@ -120,8 +122,9 @@ class Stokes3D(StokesScene):
                 # was refused as 'does not fit in memory ... a larger dx'; review helper)
                 raise ConfigError(f"parameter 'heading': value {cfg['heading']!r} degrees makes the periodic "
                                   f"length along {name} {lp:.6g} m, over {MAX_PERIODS} wave lengths; allowed: "
-                                  f"0 or 90 (the tank's width along the crests is 'width'), or a heading whose "
-                                  f"L / |cos| and L / |sin| stay under {MAX_PERIODS} L")
+                                  f"0, +-90 or +-180 (the tank's width along the crests is 'width'), or a "
+                                  f"heading at least {AXIS_GAP_DEG:.4f} degrees from each of them (L / |cos| "
+                                  f"and L / |sin| under {MAX_PERIODS} L)")
             if lp / cfg["dx"] < 16:
                 if not math.isfinite(wave.periodic_length("xy".index(name))):
                     # the length is the 'width' across a heading along an axis: name it (width 1e-6

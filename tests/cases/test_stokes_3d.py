@@ -95,3 +95,22 @@ def test_a_narrow_width_is_refused_by_its_own_name(heading, width, axis):
     msg = str(exc.value)
     assert msg.startswith(f"parameter 'width': value {width!r}"), msg
     assert f"fewer than 16 cells along {axis}" in msg and "allowed: width >= 16 dx = 16 m" in msg, msg
+
+
+@pytest.mark.parametrize("heading", [0.3, -0.5, 90.5, 179.6, -89.5])
+def test_a_heading_near_an_axis_is_refused_with_the_headings_allowed(heading):
+    """A heading whose periodic length along an axis exceeds 100 L is refused with the allowed
+    headings in degrees (it said 'allowed: 0 or 90 ... or a heading whose L/|cos| and L/|sin|
+    stay under 100 L': no angle, and -90 and 180, which run, left out); the bound itself:
+    0.5730 degrees from an axis (|sin| = 1/100) runs, just inside it is refused."""
+    sc = get("stokes-73.5-3d")
+    with pytest.raises(ConfigError) as exc:
+        sc.resolve({"dx": 2.0, "heading": heading})
+    msg = str(exc.value)
+    assert msg.startswith(f"parameter 'heading': value {heading!r} degrees"), msg
+    assert "allowed: 0, +-90 or +-180" in msg and "at least 0.5730 degrees from each of them" in msg, msg
+    gap = math.degrees(math.asin(0.01))
+    for h in (-180.0, -90.0, 0.0, 90.0, 180.0, gap + 1e-9, 90.0 - gap - 1e-9, -180 + gap + 1e-9):
+        sc.resolve({"dx": 2.0, "heading": h})
+    with pytest.raises(ConfigError, match="'heading'"):
+        sc.resolve({"dx": 2.0, "heading": gap - 1e-6})
