@@ -117,7 +117,15 @@ class Stokes3D(StokesScene):
         wave = self.wave(cfg)
         Lx, Ly = self.lengths(cfg, wave)
         for name, lp in (("x", Lx), ("y", Ly)):
-            if lp > MAX_PERIODS * cfg["L"]:
+            across = not math.isfinite(wave.periodic_length("xy".index(name)))  # lp is the width
+            if across and lp > MAX_PERIODS * cfg["L"]:
+                # (heading 0, width 8000 m was refused as "parameter 'heading': value 0.0 ...;
+                # allowed: 0, ...": the width's fault, under the heading's name; review helper)
+                raise ConfigError(f"parameter 'width': value {cfg['width']!r} m is over {MAX_PERIODS} wave "
+                                  f"lengths (L = {cfg['L']!r} m) along {name}, the crests' direction at "
+                                  f"heading {cfg['heading']!r}; allowed: 16 dx = {16 * cfg['dx']:.6g} m <= "
+                                  f"width <= {MAX_PERIODS} L = {MAX_PERIODS * cfg['L']:.6g} m")
+            if not across and lp > MAX_PERIODS * cfg["L"]:
                 # a heading near an axis: no dx fits (heading 0.001 degrees, L / sin = 4.2e6 m,
                 # was refused as 'does not fit in memory ... a larger dx'; review helper)
                 raise ConfigError(f"parameter 'heading': value {cfg['heading']!r} degrees makes the periodic "
@@ -126,7 +134,7 @@ class Stokes3D(StokesScene):
                                   f"heading at least {AXIS_GAP_DEG:.4f} degrees from each of them (L / |cos| "
                                   f"and L / |sin| under {MAX_PERIODS} L)")
             if lp / cfg["dx"] < 16:
-                if not math.isfinite(wave.periodic_length("xy".index(name))):
+                if across:
                     # the length is the 'width' across a heading along an axis: name it (width 1e-6
                     # was refused as "parameter 'dx' ... allowed: dx <= 6.25e-08", a spacing that
                     # H/dx and the memory then refuse; review helper)

@@ -114,3 +114,17 @@ def test_a_heading_near_an_axis_is_refused_with_the_headings_allowed(heading):
         sc.resolve({"dx": 2.0, "heading": h})
     with pytest.raises(ConfigError, match="'heading'"):
         sc.resolve({"dx": 2.0, "heading": gap - 1e-6})
+
+
+@pytest.mark.parametrize("heading, axis", [(0.0, "y"), (90.0, "x"), (180.0, "y")])
+def test_a_width_over_100_wave_lengths_is_refused_as_the_width(heading, axis):
+    """Heading 0, width 8000 m (over 100 L) was refused as "parameter 'heading': value 0.0
+    degrees makes the periodic length along y 8000 m ...; allowed: 0, ..." (the value it
+    refused among those it allowed): it is the width's, and says so with the widths allowed."""
+    sc = get("stokes-73.5-3d")
+    with pytest.raises(ConfigError) as exc:
+        sc.resolve({"dx": 2.0, "heading": heading, "width": 8000.0})
+    msg = str(exc.value)
+    assert msg.startswith("parameter 'width': value 8000.0 m is over 100 wave lengths"), msg
+    assert f"along {axis}" in msg and "allowed: 16 dx = 32 m <= width <= 100 L = 7350 m" in msg, msg
+    sc.resolve({"dx": 2.0, "heading": heading, "width": 7350.0})
