@@ -135,7 +135,8 @@ def main(argv=None) -> int:
                 raise ConfigError("--out: an empty folder name; allowed: a folder path")
             out = Path(args.out or f"runs/report-{scene.name}")
             try:
-                rows = report(scene, values, _parse_sets(args.set), out, rerun=args.rerun)
+                failed = []
+                rows = report(scene, values, _parse_sets(args.set), out, rerun=args.rerun, failed=failed)
             except KeyboardInterrupt as exc:
                 from .runner import Terminated
                 print(f"\ninterrupted: the finished runs in {out} are kept; the same command resumes "
@@ -144,6 +145,10 @@ def main(argv=None) -> int:
             if not rows:
                 print(f"error: every run of the report failed (their summaries in {out} say why); "
                       f"no report written", file=sys.stderr)
+                return 3
+            if failed:  # a script sees from the exit status that the table lacks runs
+                print(f"error: {len(failed)} of {len(failed) + len(rows)} runs of the report gave no row "
+                      f"(named after the table and under 'failed' in {out / 'report.json'})", file=sys.stderr)
                 return 3
             return 0
     except ConfigError as exc:

@@ -89,9 +89,10 @@ def _finished(scene, settings: dict, folder: Path) -> dict | None:
 
 
 def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
-           rerun: bool = False) -> list[dict]:
+           rerun: bool = False, failed: list | None = None) -> list[dict]:
     """Run ``scene`` once per value of its report parameter (and per start variant, if the
-    scene has any); print one table and plot every metric against wall time."""
+    scene has any); print one table and plot every metric against wall time. ``failed``, if
+    given, receives the records of the runs that gave no row (as report.json's "failed")."""
     param = scene.report_param
     allp = scene.all_params()
     if param not in allp:
@@ -126,7 +127,8 @@ def report(scene, values=None, fixed=None, out: Path = Path("runs/report"),
             tag = f"{vname}_{param}_{val}" if vname else f"{param}_{val}"
             plan.append((vname, val, settings, tag))
     make_folder(out)
-    rows, failed = [], []  # failed: the runs that are not in the table, and why
+    rows = []
+    failed = [] if failed is None else failed  # the runs that are not in the table, and why
     total = len(plan)
     warm = False
     for k, (vname, val, settings, tag) in enumerate(plan, 1):

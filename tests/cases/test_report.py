@@ -138,3 +138,17 @@ def test_report_refuses_a_value_given_twice(tmp_path):
     with pytest.raises(ConfigError, match=r"parameter 'dx': value 0\.1 is given 2 times; allowed: each value once"):
         report(get("hydrostatic"), ["0.1", "0.05", "0.10"], {"t_end": "0.02"}, tmp_path / "r")
     assert not (tmp_path / "r").exists()
+
+
+def test_report_with_a_missing_run_exits_nonzero(tmp_path):
+    """A report whose table lacks a run (here dx 1e-5, refused by the memory check at its build)
+    ends with exit status 3 and says so on stderr (it ended with 0: a script could not tell a
+    partial report from a whole one); the other run's row and report.json are written."""
+    from case_helpers import cli
+    r = cli("report", "hydrostatic", "--dx", "0.1,1e-5", "--set", "t_end=0.02", "--set", "output_dt=0",
+            "--out", tmp_path / "r", cwd=tmp_path)
+    assert r.returncode == 3, (r.returncode, r.stderr[-2000:])
+    assert "Traceback" not in r.stderr
+    assert "1 of 2 runs of the report gave no row" in r.stderr
+    data = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert [row["value"] for row in data["rows"]] == [0.1] and data["failed"][0]["status"] == "refused"
