@@ -6,7 +6,8 @@ Prints particles, neighbours per particle (within the kernel support), particle-
 pair interactions/s per core (neighbour rebuilds amortised over the timed steps; also per CPU
 second of the process, which stays meaningful when other jobs share the cores), then one
 JSON line per case with the keys dim, particles, neighbours, threads, particle_steps_per_s,
-pair_interactions_per_s (per core), so the figures can be tracked over time. A pair
+pair_interactions_per_s (per core), and loops ("symmetric" or "full"), so the figures can be
+tracked over time. A pair
 interaction is one row's term from one neighbour: the symmetric loops (the default,
 symmetric.py) compute both terms of a pair at once and count two. ``--full-lists``: the
 row-by-row loops of forces.py (a distributed run's ``canonical`` sums) instead.
@@ -98,6 +99,12 @@ def main(argv=None) -> int:
                     help="the row-by-row loops of forces.py instead of the symmetric ones")
     args = ap.parse_args(argv)
     import numba
+    if not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
+        ap.error(f"--threads: value {args.threads}; allowed: 1 to {numba.config.NUMBA_NUM_THREADS} (numba's "
+                 f"thread pool, NUMBA_NUM_THREADS)")
+    for name in ("steps", "n2d", "n3d"):
+        if getattr(args, name) < 1:
+            ap.error(f"--{name}: value {getattr(args, name)}; allowed: >= 1")
     numba.set_num_threads(args.threads)
     rows = []
     for dim, n in ((2, args.n2d), (3, args.n3d)):
@@ -110,8 +117,9 @@ def main(argv=None) -> int:
               f"{r['pair_interactions_per_cpu_s'] / 1e6:.1f} M, the figure when other jobs share "
               f"the cores)", flush=True)
     for r in rows:
-        print(json.dumps({k: r[k] for k in ("dim", "particles", "neighbours", "threads",
-                                             "particle_steps_per_s", "pair_interactions_per_s")}))
+        print(json.dumps({**{k: r[k] for k in ("dim", "particles", "neighbours", "threads",
+                                               "particle_steps_per_s", "pair_interactions_per_s")},
+                          "loops": "full" if args.full_lists else "symmetric"}))
     return 0
 
 

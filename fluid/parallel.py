@@ -31,8 +31,8 @@ so a state saved with N ranks loads with any other rank count; :meth:`ParallelSo
 takes the full state on every rank and keeps a share, the next list build migrates the rows.
 
 Per step: 2 halo refreshes (one message per neighbour rank each) and 4 small allreduces
-(speed, rebuild flag, time step, guard); a list build adds one all-to-all of counts, the
-migration and the halo plan. See docs/parallel.md for the scaling model.
+(speed, rebuild flag, time step, guard); a list build adds two all-to-alls (the migration's
+counts and rows) and an allgather for the halo plan. See docs/parallel.md for the scaling model.
 """
 from __future__ import annotations
 
