@@ -1,7 +1,10 @@
 """Element groups: one section, connectivity, local matrices, corotational kernels.
 
 Each group offers
-- ``forces(x, th, R, f)``: add internal forces at the current configuration into f;
+- ``forces(x, th, R, f, cd=0, fd=None)``: add internal forces at the current configuration
+  into f, keep the local deformation in ``d``; with cd = -beta / dt != 0 also add the
+  stiffness-proportional damping force cd K (d - d_prev) of the local deformation rate into
+  fd (a rigid motion is not damped); ``d_prev`` is the owner's to update after a step;
 - ``energy``: strain energy per element (after ``forces``);
 - ``lumped_mass()``: (ne, k) lumped element masses on the element's global DOFs ``dofs``;
 - ``global_blocks()``: element stiffness in global axes at the initial configuration,
@@ -80,9 +83,12 @@ class Beam2DGroup:
         ne = self.conn.shape[0]
         self.energy = np.zeros(ne)
         self.fl = np.zeros((ne, 6))
+        self.d = np.zeros((ne, 6))
+        self.d_prev = np.zeros((ne, 6))
 
-    def forces(self, x, th, R, f):
-        kernels.beam2d_forces(self.conn, self.L0, self.beta0, self.K, x, th, f, self.energy, self.fl)
+    def forces(self, x, th, R, f, cd=0.0, fd=None):
+        kernels.beam2d_forces(self.conn, self.L0, self.beta0, self.K, x, th, f, self.energy, self.fl,
+                              self.d, self.d_prev, cd, f if fd is None else fd)
 
     def lumped_mass(self):
         return self.M
@@ -163,9 +169,12 @@ class Beam3DGroup:
         self.dofs = _node_dofs(self.conn, 6, range(6))
         self.energy = np.zeros(ne)
         self.fl = np.zeros((ne, 12))
+        self.d = np.zeros((ne, 12))
+        self.d_prev = np.zeros((ne, 12))
 
-    def forces(self, x, th, R, f):
-        kernels.beam3d_forces(self.conn, self.L0, self.E0, self.K, x, R, f, self.energy, self.fl)
+    def forces(self, x, th, R, f, cd=0.0, fd=None):
+        kernels.beam3d_forces(self.conn, self.L0, self.E0, self.K, x, R, f, self.energy, self.fl,
+                              self.d, self.d_prev, cd, f if fd is None else fd)
 
     def lumped_mass(self):
         return self.M
@@ -237,9 +246,11 @@ class ShellGroup(_TriGroup):
         self.dofs = _node_dofs(self.conn, 6, range(6))
         self.energy = np.zeros(ne)
         self.d = np.zeros((ne, 18))
+        self.d_prev = np.zeros((ne, 18))
 
-    def forces(self, x, th, R, f):
-        kernels.shell_forces(self.conn, self.X0l, self.E0, self.K, x, R, f, self.energy, self.d)
+    def forces(self, x, th, R, f, cd=0.0, fd=None):
+        kernels.shell_forces(self.conn, self.X0l, self.E0, self.K, x, R, f, self.energy, self.d,
+                             self.d_prev, cd, f if fd is None else fd)
 
     def lumped_mass(self):
         return self.M
@@ -299,9 +310,11 @@ class MembraneGroup(_TriGroup):
         self.dofs = _node_dofs(self.conn, self.ndn, [0, 1, 2])
         self.energy = np.zeros(ne)
         self.d = np.zeros((ne, 6))
+        self.d_prev = np.zeros((ne, 6))
 
-    def forces(self, x, th, R, f):
-        kernels.membrane_forces(self.conn, self.X0l, self.K, x, f, self.ndn, self.energy, self.d)
+    def forces(self, x, th, R, f, cd=0.0, fd=None):
+        kernels.membrane_forces(self.conn, self.X0l, self.K, x, f, self.ndn, self.energy, self.d,
+                                self.d_prev, cd, f if fd is None else fd)
 
     def lumped_mass(self):
         return self.M

@@ -77,14 +77,17 @@ def rot_exp_left(th0, th1, th2, R):
 
 
 @njit(cache=True)
-def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out):
+def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out, d_out, d_prev, cd, fd):
     """2D corotational Euler-Bernoulli beam (Crisfield 1991, vol. 1, sec. 7.3).
 
     Local deformation d = (0, 0, th1 - alpha, l - L0, 0, th2 - alpha), alpha = beta - beta0
     the rigid rotation of the chord; f_l = K d; global forces by the current chord angle beta.
-    Adds into f (3n), writes energy (ne) = d.K d / 2 and fl_out (ne, 6) = f_l.
+    Adds into f (3n), writes energy (ne) = d.K d / 2, fl_out (ne, 6) = f_l and d_out (ne, 6) = d.
+    Stiffness-proportional damping (cd = -beta / dt, 0: none): adds cd K (d - d_prev) into fd,
+    rotated like f_l (the rate of the local deformation: a rigid motion is not damped).
     """
     d = np.zeros(6)
+    g = np.zeros(6)
     for e in range(conn.shape[0]):
         a = conn[e, 0]
         b = conn[e, 1]
@@ -113,15 +116,31 @@ def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out):
         f[3 * b + 0] += c * fl[3] - s * fl[4]
         f[3 * b + 1] += s * fl[3] + c * fl[4]
         f[3 * b + 2] += fl[5]
+        if cd != 0.0:
+            for i in range(6):
+                gi = 0.0
+                for j in (2, 3, 5):
+                    gi += K[e, i, j] * (d[j] - d_prev[e, j])
+                g[i] = cd * gi
+            fd[3 * a + 0] += c * g[0] - s * g[1]
+            fd[3 * a + 1] += s * g[0] + c * g[1]
+            fd[3 * a + 2] += g[2]
+            fd[3 * b + 0] += c * g[3] - s * g[4]
+            fd[3 * b + 1] += s * g[3] + c * g[4]
+            fd[3 * b + 2] += g[5]
+        for i in range(6):
+            d_out[e, i] = d[i]
 
 
 @njit(cache=True)
-def beam3d_forces(conn, L0, E0, K, x, R, f, energy, fl_out):
+def beam3d_forces(conn, L0, E0, K, x, R, f, energy, fl_out, d_out, d_prev, cd, fd):
     """3D corotational Euler-Bernoulli beam (Crisfield 1990, CMAME 81, sec. 3-4).
 
     Current frame: e1 = chord / l, q = (R_a + R_b) E0[:,1] / 2, e3 = e1 x q / |.|, e2 = e3 x e1.
     d = (0,0,0, theta_a, l - L0, 0, 0, theta_b), theta_i = log(E^T R_i E0); f_l = K d.
+    Writes d_out (ne, 12) = d; stiffness damping cd K (d - d_prev) into fd (beam2d_forces).
     """
+    g = np.zeros(12)
     E = np.empty((3, 3))
     Rl = np.empty((3, 3))
     RE0 = np.empty((3, 3))
@@ -191,6 +210,24 @@ def beam3d_forces(conn, L0, E0, K, x, R, f, energy, fl_out):
                     mx += E[i, k] * fl_out[e, 6 * n + 3 + k]
                 f[6 * node + i] += fx
                 f[6 * node + 3 + i] += mx
+        if cd != 0.0:
+            for i in range(12):
+                gi = 0.0
+                for j in range(12):
+                    gi += K[e, i, j] * (d[j] - d_prev[e, j])
+                g[i] = cd * gi
+            for n in range(2):
+                node = a if n == 0 else b
+                for i in range(3):
+                    fx = 0.0
+                    mx = 0.0
+                    for k in range(3):
+                        fx += E[i, k] * g[6 * n + k]
+                        mx += E[i, k] * g[6 * n + 3 + k]
+                    fd[6 * node + i] += fx
+                    fd[6 * node + 3 + i] += mx
+        for i in range(12):
+            d_out[e, i] = d[i]
 
 
 @njit(cache=True)
@@ -249,11 +286,12 @@ def _tri_frame(x, n0, n1, n2, X0l, E, p, w, q):
 
 
 @njit(cache=True)
-def shell_forces(conn, X0l, E0, K, x, R, f, energy, d_out):
+def shell_forces(conn, X0l, E0, K, x, R, f, energy, d_out, d_prev, cd, fd):
     """Corotational flat-facet triangular shell (membrane P1 + Morley bending + drilling).
 
     d per node (u, v, 0, theta) with (u, v) = p - X0l, theta = log(E^T R_i E0) (Felippa &
-    Haugen 2005, sec. 5); f_l = K d (18). Writes d_out (ne, 18) for the stress output.
+    Haugen 2005, sec. 5); f_l = K d (18). Writes d_out (ne, 18) for the stress output;
+    stiffness damping cd K (d - d_prev) into fd (beam2d_forces).
     """
     E = np.empty((3, 3))
     p = np.empty((3, 2))
@@ -309,12 +347,29 @@ def shell_forces(conn, X0l, E0, K, x, R, f, energy, d_out):
                     mx += E[i, m] * fl[6 * k + 3 + m]
                 f[6 * node + i] += fx
                 f[6 * node + 3 + i] += mx
+        if cd != 0.0:  # fl is free again once f has it: the damping force goes into it
+            for i in range(18):
+                fi = 0.0
+                for j in range(18):
+                    fi += K[e, i, j] * (d[j] - d_prev[e, j])
+                fl[i] = cd * fi
+            for k in range(3):
+                node = conn[e, k]
+                for i in range(3):
+                    fx = 0.0
+                    mx = 0.0
+                    for m in range(3):
+                        fx += E[i, m] * fl[6 * k + m]
+                        mx += E[i, m] * fl[6 * k + 3 + m]
+                    fd[6 * node + i] += fx
+                    fd[6 * node + 3 + i] += mx
 
 
 @njit(cache=True)
-def membrane_forces(conn, X0l, K, x, f, ndn, energy, d_out):
+def membrane_forces(conn, X0l, K, x, f, ndn, energy, d_out, d_prev, cd, fd):
     """Corotational P1 membrane triangle (no bending): d = (p - X0l) in the best-fit frame,
-    f_l = K d (6); f adds E f_l at each node's first 3 DOFs (ndn DOFs per node)."""
+    f_l = K d (6); f adds E f_l at each node's first 3 DOFs (ndn DOFs per node); stiffness
+    damping cd K (d - d_prev) into fd (beam2d_forces)."""
     E = np.empty((3, 3))
     p = np.empty((3, 2))
     d = np.zeros(6)
@@ -339,6 +394,16 @@ def membrane_forces(conn, X0l, K, x, f, ndn, energy, d_out):
             node = conn[e, k]
             for i in range(3):
                 f[ndn * node + i] += E[i, 0] * fl[2 * k] + E[i, 1] * fl[2 * k + 1]
+        if cd != 0.0:
+            for i in range(6):
+                fi = 0.0
+                for j in range(6):
+                    fi += K[e, i, j] * (d[j] - d_prev[e, j])
+                fl[i] = cd * fi
+            for k in range(3):
+                node = conn[e, k]
+                for i in range(3):
+                    fd[ndn * node + i] += E[i, 0] * fl[2 * k] + E[i, 1] * fl[2 * k + 1]
 
 
 @njit(cache=True)

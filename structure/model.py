@@ -6,8 +6,12 @@ One step (``advance(dt)``), from x(n), v(n-1/2):
 1. internal forces f_int(x(n)) of every element group (corotational kernels);
 2. external forces f_ext(n) = coupling forces (``set_external_forces``) + gravity + nodal
    loads + airbag pressure (volume of x(n), gas law);
-3. stiffness-proportional (Rayleigh beta) damping force -beta (f_int(n) - f_int(n-1)) / dt,
-   i.e. -beta K v(n-1/2) in the corotated frames;
+3. stiffness-proportional (Rayleigh beta) damping force -beta K (d(n) - d(n-1)) / dt of each
+   element's local (corotated) deformation d, rotated like its internal force, i.e.
+   -beta K v(n-1/2) in the corotated frames: a rigid motion is not damped (the rate of the
+   global f_int(n) - f_int(n-1) that it replaces also holds the rotation of a stressed
+   element and braked a free spinning beam: at beta 1e-3, 30 rad/s it lost 40 % of its
+   angular momentum in 1 s);
 4. rigid bodies: resultant force and torque of their nodes plus the body's gravity
    mass * g at its CG (its nodes' lumped masses feel none), kick and drift
    (``rigid.RigidBody``; its mass-proportional damping dissipates into W_damp); their
@@ -644,12 +648,14 @@ class Structure:
             return self.x
         return np.column_stack([self.x, np.zeros(self.n_nodes)])
 
-    def internal_forces(self) -> np.ndarray:
-        """f_int at the current configuration (also sets each group's energy)."""
+    def internal_forces(self, cd: float = 0.0, fd: np.ndarray | None = None) -> np.ndarray:
+        """f_int at the current configuration (also sets each group's energy and local
+        deformation d); with cd = -beta / dt != 0 the stiffness damping force of the local
+        deformation rate is added into fd (``advance``)."""
         self.f_int[:] = 0.0
         for g in self.groups:
             try:
-                g.forces(self.x, self.th, self.R, self.f_int)
+                g.forces(self.x, self.th, self.R, self.f_int, cd, fd)
             except ZeroDivisionError:  # numba's division check: an element of zero length or area
                 raise StabilityError(
                     f"structure '{self.name}': an element of group '{g.name}' collapsed to zero length "
@@ -705,16 +711,12 @@ class Structure:
                                       f"(stable step {sdt:g} s with safety {self.safety})")
         t = self.t
         first = self._first
-        # 1-2: forces at x(n)
-        self.internal_forces()
-        self._external(t)
+        # 1-3: forces at x(n), stiffness damping of the local deformation rate
         beta = self._alpha(t)
         fd = self.f_damp
-        if beta > 0.0 and not first:
-            np.subtract(self.f_int, self.f_int_prev, out=fd)
-            fd *= -beta / self._dt_prev
-        else:
-            fd[:] = 0.0
+        fd[:] = 0.0
+        self.internal_forces(-beta / self._dt_prev if beta > 0.0 and not first else 0.0, fd)
+        self._external(t)
         np.subtract(self.f_ext, self.f_int, out=self.a_force)
         self.a_force += fd
         # velocity kick over t(n+1/2) - t(n-1/2) = (dt(n-1) + dt(n)) / 2 (Belytschko et al.,
@@ -769,6 +771,8 @@ class Structure:
         self.f_react_prev, self.f_react = self.f_react, self.f_react_prev
         self.f_dmp_prev, self.f_dmp = self.f_dmp, self.f_dmp_prev
         self.du_prev, self.du = self.du, self.du_prev
+        for g in self.groups:  # local deformation at t(n), for the next step's damping
+            np.copyto(g.d_prev, g.d)
         for bag in self.airbags:
             bag.update_gas(t, dt)
         self._dt_prev = dt
@@ -1000,6 +1004,8 @@ class Structure:
              "f_dmp_prev": self.f_dmp_prev.copy(), "f_react_prev": self.f_react_prev.copy(),
              "du_prev": self.du_prev.copy(), "f_coupling": self.f_coupling.copy(),
              "dt_prev": np.array([getattr(self, "_dt_prev", 0.0)]), "energy": self.energy.state()}
+        for i, g in enumerate(self.groups):
+            s[f"group{i}_d_prev"] = g.d_prev.copy()
         for i, b in enumerate(self.rigid_bodies):
             for k, v in b.state().items():
                 s[f"body{i}_{k}"] = v
@@ -1035,6 +1041,16 @@ class Structure:
         for k in ("f_int_prev", "f_ext_prev", "f_dmp_prev", "f_react_prev", "du_prev", "f_coupling"):
             getattr(self, k)[:] = s[k]
         self._dt_prev = float(s["dt_prev"][0])
+        # the local deformation of the last step (stiffness damping); a state without it: the
+        # current one (no stiffness damping force on the first step after the restart)
+        if any(np.shape(s.get(f"group{i}_d_prev")) != g.d_prev.shape for i, g in enumerate(self.groups)):
+            self.internal_forces()
+        for i, g in enumerate(self.groups):
+            key = f"group{i}_d_prev"
+            if key in s and np.shape(s[key]) == g.d_prev.shape:
+                g.d_prev[:] = s[key]
+            else:
+                np.copyto(g.d_prev, g.d)
         if "energy" in s:
             self.energy.load_state(s["energy"])
         for i, b in enumerate(self.rigid_bodies):

@@ -3,8 +3,9 @@ import csv
 import math
 
 import numpy as np
+import pytest
 
-from structure import BeamSection, ShellSection, Structure, StructureMesh
+from structure import BeamSection, MembraneSection, ShellSection, Structure, StructureMesh
 
 from structure_helpers import STEEL, cantilever
 
@@ -227,3 +228,62 @@ def test_damping_of_a_prescribed_dof_beside_free_dofs():
     t, ke, ie, we, wd, bal, rel = s.energy.last
     assert wd > 0.0
     assert abs(bal) < 1e-4 * wd  # was 0.6 * wd: alpha m v^2 t of the driven node
+
+
+def _spinning(kind, beta, w):
+    """A free structure spinning rigidly at w [rad/s] about an axis through its centre, with
+    stiffness-proportional damping beta; returns it and its angular momentum function."""
+    if kind == "beam2d":
+        s = Structure(StructureMesh.line(10, 1.0))
+        s.add_beams(BeamSection.rectangle(STEEL, 0.02, 0.02))
+    elif kind == "beam3d":
+        s = Structure(StructureMesh.line(10, 1.0, dim=3, direction=[1.0, 0.3, -0.2]))
+        s.add_beams(BeamSection.rectangle(STEEL, 0.02, 0.03))
+    elif kind == "shell":
+        s = Structure(StructureMesh.rectangle(4, 3, 1.0, 0.7))
+        s.add_shells(ShellSection(STEEL, 0.01))
+    else:
+        s = Structure(StructureMesh.rectangle(4, 3, 1.0, 0.7))
+        s.add_membranes(MembraneSection(STEEL, 1e-3))
+    s.add_damping("stiffness", beta)
+    s.finalize()
+    r = s.X0 - s.X0.mean(axis=0)
+    if s.dim == 2:
+        V = s.v.reshape(-1, 3)
+        V[:, 0], V[:, 1], V[:, 2] = -w * r[:, 1], w * r[:, 0], w
+
+        def H():
+            V, m, x = s.v.reshape(-1, 3), s.m_ke.reshape(-1, 3), s.x
+            return np.array([(m[:, 0] * (x[:, 0] * V[:, 1] - x[:, 1] * V[:, 0]) + m[:, 2] * V[:, 2]).sum()])
+    else:
+        W = w * np.array([1.0, 2.0, 0.5]) / np.linalg.norm([1.0, 2.0, 0.5])
+        V = s.v.reshape(-1, 6)
+        V[:, :3] = np.cross(W, r)
+        V[:, 3:] = W if kind != "membrane" else 0.0
+
+        def H():
+            V, m = s.v.reshape(-1, 6), s.m_ke.reshape(-1, 6)
+            return (np.cross(s.x, m[:, :3] * V[:, :3]) + m[:, 3:] * V[:, 3:]).sum(axis=0)
+    return s, H
+
+
+@pytest.mark.parametrize("kind", ["beam2d", "beam3d", "shell", "membrane"])
+def test_stiffness_damping_does_not_brake_a_rigid_spin(kind):
+    """C = beta K damps the deformation rate only: a free structure spinning rigidly keeps its
+    angular momentum (internal forces exert no net torque) and nearly all its kinetic energy
+    (only its centrifugal stretch transient is damped). The damping was the rate of the
+    global f_int, which also holds the rotation of the centrifugally stressed elements: in
+    0.1 s at beta 1e-3, 30 rad/s each lost 5-8 % of its angular momentum and 10-15 % of its
+    kinetic energy (|H - H0| / |H0| now below 1e-7)."""
+    s, H = _spinning(kind, 1e-3, 30.0)
+    H0 = H()
+    ke0 = 0.5 * s.m_ke @ s.v ** 2
+    while s.t < 0.1:
+        s.advance()
+    dH = np.linalg.norm(H() - H0) / np.linalg.norm(H0)
+    ke = s.energy.last[1]
+    print(f"{kind}: spinning 0.1 s with beta 1e-3: |H - H0| / |H0| = {dH:.1e}, KE / KE0 = {ke / ke0:.6f}")
+    assert dH < 1e-6
+    assert ke > 0.999 * ke0
+    e = s.energy.array()
+    assert np.abs(e["balance"]).max() < 1e-4 * ke0
