@@ -126,6 +126,9 @@ def beam3d_local(L0, EA, GJ, EIy, EIz, rhoA, rhoIp):
     Bending in x-y: (v, thz) with thz = v'; in x-z: (w, thy) with thy = -w'.
     Rotary inertia per node is isotropic (one value for the three axes, as explicit codes
     use): the larger of the HRZ bending value rho A L^3/78 and the torsional rho Ip L / 2.
+    Where the bending value is the larger, the twist sees that inertia and its frequencies come
+    out low (a review helper's 20 x 30 mm cantilever of 10 elements: first torsion 2,781 rad/s
+    against 4,282, 35 % low); bending and axial modes are unaffected.
     """
     L0 = np.asarray(L0, dtype=float)
     ne = L0.size

@@ -81,7 +81,11 @@ def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out, d_out, d_prev, c
     """2D corotational Euler-Bernoulli beam (Crisfield 1991, vol. 1, sec. 7.3).
 
     Local deformation d = (0, 0, th1 - alpha, l - L0, 0, th2 - alpha), alpha = beta - beta0
-    the rigid rotation of the chord; f_l = K d; global forces by the current chord angle beta.
+    the rigid rotation of the chord; f_l = K d, except the shear forces (M1 + M2) / l of the
+    current length l (K has L0: the forces were then not the gradient of the strain energy, and
+    their moment about a point did not vanish: 1.8 % of the end moments at 1 % strain), as
+    d alpha / d w = 1 / l gives them (Crisfield 1991, eq. 7.26); global forces by the current
+    chord angle beta.
     Adds into f (3n), writes energy (ne) = d.K d / 2, fl_out (ne, 6) = f_l and d_out (ne, 6) = d.
     Stiffness-proportional damping (cd = -beta / dt, 0: none): adds cd K (d - d_prev) into fd,
     rotated like f_l (the rate of the local deformation: a rigid motion is not damped).
@@ -110,6 +114,8 @@ def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out, d_out, d_prev, c
             en += 0.5 * fi * d[i]
         energy[e] = en
         fl = fl_out[e]
+        fl[1] = (fl[2] + fl[5]) / l
+        fl[4] = -fl[1]
         f[3 * a + 0] += c * fl[0] - s * fl[1]
         f[3 * a + 1] += s * fl[0] + c * fl[1]
         f[3 * a + 2] += fl[2]
@@ -122,6 +128,8 @@ def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out, d_out, d_prev, c
                 for j in (2, 3, 5):
                     gi += K[e, i, j] * (d[j] - d_prev[e, j])
                 g[i] = cd * gi
+            g[1] = (g[2] + g[5]) / l
+            g[4] = -g[1]
             fd[3 * a + 0] += c * g[0] - s * g[1]
             fd[3 * a + 1] += s * g[0] + c * g[1]
             fd[3 * a + 2] += g[2]

@@ -77,3 +77,46 @@ def test_rotated_deformation_gives_rotated_forces(kind):
     f1 = s.internal_forces().reshape(-1, 6)
     rotated = np.column_stack([f0[:, :3] @ Q.T, f0[:, 3:] @ Q.T])
     assert np.abs(f1 - rotated).max() < 1e-9 * np.abs(f0).max()
+
+
+def test_2d_beam_forces_are_the_gradient_of_its_strain_energy():
+    """The 2D corotational beam's internal forces are dU/dx of its strain energy in any
+    deformed state (so they carry no net force or moment: Newton's third law for moments).
+    With the shear forces (M1 + M2) / L0 of the initial length they missed both: in this
+    state (1 % stretch) the moment of the ring's forces about the origin was 8.6e-5 of
+    max |f| R + max |m_z| (a review helper's ring at 1 % strain: 1.8 % of the end moments);
+    with the current length l it vanishes to round-off and f is the energy's
+    finite-difference gradient."""
+    s = Structure(StructureMesh.ring(12, 0.3))
+    s.add_beams(BeamSection.rectangle(STEEL, 1.0, 0.01))
+    s.finalize()
+    rng = np.random.default_rng(3)
+    s.x[:] = 1.01 * s.X0 + 2e-3 * rng.standard_normal(s.X0.shape)   # 1 % stretch and a bend
+    s.th[:] = 0.05 * rng.standard_normal(s.th.shape)
+
+    def U():
+        s.internal_forces()
+        return sum(g.energy.sum() for g in s.groups)
+
+    f = s.internal_forces().copy().reshape(-1, 3)
+    # net force and moment about the origin: sum x f_y - y f_x + m_z
+    scale = np.abs(f[:, :2]).max() * 0.3 + np.abs(f[:, 2]).max()
+    M = (s.x[:, 0] * f[:, 1] - s.x[:, 1] * f[:, 0] + f[:, 2]).sum()
+    assert np.abs(f[:, :2].sum(axis=0)).max() < 1e-12 * np.abs(f[:, :2]).max()
+    assert abs(M) < 1e-12 * scale, M / scale
+    # f = dU/dx by central differences on a few DOFs (translations and rotations)
+    for node in (0, 5):
+        for k, h in ((0, 1e-7), (1, 1e-7), (2, 1e-6)):
+            def shift(dlt):
+                if k < 2:
+                    s.x[node, k] += dlt
+                else:
+                    s.th[node] += dlt
+            shift(h)
+            up = U()
+            shift(-2 * h)
+            dn = U()
+            shift(h)
+            fd = (up - dn) / (2 * h)
+            assert abs(fd - f[node, k]) < 1e-5 * np.abs(f[:, k if k < 2 else 2]).max() + 1e-6, \
+                (node, k, fd, f[node, k])
