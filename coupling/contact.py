@@ -409,6 +409,14 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
                 continue
             sgn, d, touching, behind_face = _signed_gap(d, two_sided[f], hc, depth)
             if not touching:
+                # one drift (<= h_c / 2, Contact.dt_limit) may carry a particle from in front of
+                # the check's band past the layer's back (d <= -depth): seen only from where it
+                # was one drift ago (d - dt v_rel,n > -depth), it counts as that deep
+                if dt > 0.0 and not two_sided[f] and d <= -depth:
+                    wx = v[i, 0] - ((1.0 - s) * vn[a, 0] + s * vn[b, 0])
+                    wy = v[i, 1] - ((1.0 - s) * vn[a, 1] + s * vn[b, 1])
+                    if d - dt * (wx * nx + wy * ny) > -depth:
+                        dmax = max(dmax, (hc - d) / hc)
                 continue
             if behind_face:
                 behind += 1
@@ -625,6 +633,14 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
                 continue
             sgn, d, touching, behind_face = _signed_gap(d, two_sided[f], hc, depth)
             if not touching:
+                # past the layer's back in the last drift (penalty_2d): counts as that deep
+                if dt > 0.0 and not two_sided[f] and d <= -depth:
+                    vr = 0.0
+                    vr += (v[i, 0] - (wa * vn[ia, 0] + wb * vn[ib, 0] + wc * vn[ic, 0])) * nx
+                    vr += (v[i, 1] - (wa * vn[ia, 1] + wb * vn[ib, 1] + wc * vn[ic, 1])) * ny
+                    vr += (v[i, 2] - (wa * vn[ia, 2] + wb * vn[ib, 2] + wc * vn[ic, 2])) * nz
+                    if d - dt * vr > -depth:
+                        dmax = max(dmax, (hc - d) / hc)
                 continue
             cf[nc] = f
             cw[nc, 0] = wa
@@ -1009,8 +1025,10 @@ class Contact:
         self.zeta_w = 2.0 * cfg.damping * self.omega
         n_nodes = int(self.faces.max()) + 1 if nf else 0
         self.node_mass = np.full(n_nodes, np.inf) if node_mass is None else np.asarray(node_mass, dtype=float)
-        # inflated by the farthest reach of a face: h_c in front, ``depth`` behind a one-sided face
-        self.grid = FaceGrid(self.faces, max(self.hc, self.depth) + 1e-12)
+        # inflated by the farthest reach of a face: h_c in front, ``depth`` behind a one-sided face,
+        # plus one drift (h_c / 2, dt_limit) behind it, where a particle that went past the
+        # layer's back in one drift is still seen (penalty_2d)
+        self.grid = FaceGrid(self.faces, max(self.hc, self.depth) + 0.5 * self.hc + 1e-12)
         self._ci, self._cr = np.zeros((0, 5), np.int64), np.zeros((0, 8))  # penalty_3d scratch
         # face neighbours along 2D chains (vertex regions): prev[f] ends where f starts
         self.prev = np.full(nf, -1, dtype=np.int64)
