@@ -27,6 +27,12 @@ m_i acts on the reduced mass m_i M / (m_i + M)), so with r = m_max / M_min
     dt <= cfl_c (2 / (omega_c sqrt(1 + r))) (sqrt(1 + zeta_e^2) - zeta_e),  zeta_e = zeta sqrt(1 + r),
 
 and a particle may not cross the contact layer in one step: dt <= h_c / (2 v_rel,max).
+Within these bounds an undamped bounce is elastic only to the leap-frog error of entering and
+leaving the layer part-way through a step: over the entry phases the rebound speed is 0.94-1.06
+of the impact speed at omega_c dt = 0.96 (kinetic energy +0.55 % on average), 0.97-1.03 at
+0.48, 0.9985-1.0015 at 0.24 (tests/coupling/test_contact.py); the fluid's own step puts
+omega_c dt at its cfl, 0.7 (the contact's own bound allows omega_c dt up to 2 cfl_c = 1):
+lower either where single impacts must keep their energy.
 
 Faces: 2D segments (a, b) with normal n = (t_y, -t_x) / |t|, t = b - a (the structure's
 right-hand normal, pointing out of the structure, i.e. to the wet side); 3D triangles (a, b,

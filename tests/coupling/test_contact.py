@@ -383,3 +383,28 @@ def test_2d_particle_at_a_shared_node_of_a_straight_chain_is_held_once():
         c.compute(P, xn, np.zeros_like(xn), a, fn, dt_cross=1e-4)
         expect = c.omega ** 2 * 0.5 * hc  # one face: omega^2 (h_c - d) at d = h_c / 2
         assert np.allclose(np.linalg.norm(a, axis=1), expect, rtol=1e-6)
+
+
+@pytest.mark.parametrize("wdt, tol", [(0.96, 0.08), (0.48, 0.04), (0.24, 2e-3)])
+def test_bounce_accuracy_against_omega_dt(wdt, tol):
+    """An undamped penalty bounce is elastic only to the leap-frog error of the entry and exit
+    of the spring's layer, which depends on where in a step the particle enters: over 20 entry
+    phases the rebound speed / impact speed is 0.9445-1.0647 at omega_c dt = 0.96 (mean
+    kinetic energy ratio 1.0055), 0.9715-1.0286 at 0.48 (1.0011), 0.9985-1.0015 at 0.24
+    (1.0000), as measured when the test was written. The fluid's own step gives
+    omega_c dt = cfl = 0.7 (omega_c = c0 / h). (test_elastic_bounce runs at omega_c dt = 1,
+    where the bounce takes a whole number of steps and the error cancels.)"""
+    xn = pad(np.array([[1.0, 0.0], [0.0, 0.0]]))
+    faces = np.array([[0, 1]])
+    hc, speed = 0.005, 1.0
+    c = Contact(faces, 2, dx=2 * hc, h=0.013, c0=20.0, cfg=ContactConfig())
+    dt = wdt / c.omega
+    ratios = []
+    for k in range(20):
+        P = particles([[0.5, 1.5 * hc + k / 20 * speed * dt]], [[0.0, -speed]])
+        leapfrog(P, c, xn, np.zeros((2, 3)), dt, int(2 * hc / speed / dt) + int(12 / wdt))
+        assert P.x[0, 1] > hc and P.v[0, 1] > 0.0   # out of the layer, on its way back
+        ratios.append(P.v[0, 1] / speed)
+    ratios = np.array(ratios)
+    print(f"omega dt {wdt}: rebound {ratios.min():.4f}-{ratios.max():.4f}, mean KE ratio {np.mean(ratios**2):.4f}")
+    assert np.abs(ratios - 1.0).max() < tol
