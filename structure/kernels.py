@@ -77,6 +77,32 @@ def rot_exp_left(th0, th1, th2, R):
 
 
 @njit(cache=True)
+def _damping_local(K, e, d, d_prev, cd, out):
+    """out = cd K_e (d - d_prev[e]): the stiffness-proportional damping force of element e's
+    local deformation rate (cd = -beta / dt)."""
+    n = out.shape[0]
+    for i in range(n):
+        fi = 0.0
+        for j in range(n):
+            fi += K[e, i, j] * (d[j] - d_prev[e, j])
+        out[i] = cd * fi
+
+
+@njit(cache=True)
+def _rotate_add(f, base, E, fl, off):
+    """f[base : base + 6] += (E fl[off : off + 3], E fl[off + 3 : off + 6]): a node's local
+    force and moment in global axes (E: the element frame's axes as columns)."""
+    for i in range(3):
+        fx = 0.0
+        mx = 0.0
+        for k in range(3):
+            fx += E[i, k] * fl[off + k]
+            mx += E[i, k] * fl[off + 3 + k]
+        f[base + i] += fx
+        f[base + 3 + i] += mx
+
+
+@njit(cache=True)
 def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out, d_out, d_prev, cd, fd):
     """2D corotational Euler-Bernoulli beam (Crisfield 1991, vol. 1, sec. 7.3).
 
@@ -123,11 +149,7 @@ def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out, d_out, d_prev, c
         f[3 * b + 1] += s * fl[3] + c * fl[4]
         f[3 * b + 2] += fl[5]
         if cd != 0.0:
-            for i in range(6):
-                gi = 0.0
-                for j in (2, 3, 5):
-                    gi += K[e, i, j] * (d[j] - d_prev[e, j])
-                g[i] = cd * gi
+            _damping_local(K, e, d, d_prev, cd, g)
             g[1] = (g[2] + g[5]) / l
             g[4] = -g[1]
             fd[3 * a + 0] += c * g[0] - s * g[1]
@@ -208,32 +230,12 @@ def beam3d_forces(conn, L0, E0, K, x, R, f, energy, fl_out, d_out, d_prev, cd, f
             fl_out[e, i] = fi
             en += 0.5 * fi * d[i]
         energy[e] = en
-        for n in range(2):
-            node = a if n == 0 else b
-            for i in range(3):
-                fx = 0.0
-                mx = 0.0
-                for k in range(3):
-                    fx += E[i, k] * fl_out[e, 6 * n + k]
-                    mx += E[i, k] * fl_out[e, 6 * n + 3 + k]
-                f[6 * node + i] += fx
-                f[6 * node + 3 + i] += mx
+        _rotate_add(f, 6 * a, E, fl_out[e], 0)
+        _rotate_add(f, 6 * b, E, fl_out[e], 6)
         if cd != 0.0:
-            for i in range(12):
-                gi = 0.0
-                for j in range(12):
-                    gi += K[e, i, j] * (d[j] - d_prev[e, j])
-                g[i] = cd * gi
-            for n in range(2):
-                node = a if n == 0 else b
-                for i in range(3):
-                    fx = 0.0
-                    mx = 0.0
-                    for k in range(3):
-                        fx += E[i, k] * g[6 * n + k]
-                        mx += E[i, k] * g[6 * n + 3 + k]
-                    fd[6 * node + i] += fx
-                    fd[6 * node + 3 + i] += mx
+            _damping_local(K, e, d, d_prev, cd, g)
+            _rotate_add(fd, 6 * a, E, g, 0)
+            _rotate_add(fd, 6 * b, E, g, 6)
         for i in range(12):
             d_out[e, i] = d[i]
 
@@ -346,31 +348,11 @@ def shell_forces(conn, X0l, E0, K, x, R, f, energy, d_out, d_prev, cd, fd):
             d_out[e, i] = d[i]
         energy[e] = en
         for k in range(3):
-            node = conn[e, k]
-            for i in range(3):
-                fx = 0.0
-                mx = 0.0
-                for m in range(3):
-                    fx += E[i, m] * fl[6 * k + m]
-                    mx += E[i, m] * fl[6 * k + 3 + m]
-                f[6 * node + i] += fx
-                f[6 * node + 3 + i] += mx
+            _rotate_add(f, 6 * conn[e, k], E, fl, 6 * k)
         if cd != 0.0:  # fl is free again once f has it: the damping force goes into it
-            for i in range(18):
-                fi = 0.0
-                for j in range(18):
-                    fi += K[e, i, j] * (d[j] - d_prev[e, j])
-                fl[i] = cd * fi
+            _damping_local(K, e, d, d_prev, cd, fl)
             for k in range(3):
-                node = conn[e, k]
-                for i in range(3):
-                    fx = 0.0
-                    mx = 0.0
-                    for m in range(3):
-                        fx += E[i, m] * fl[6 * k + m]
-                        mx += E[i, m] * fl[6 * k + 3 + m]
-                    fd[6 * node + i] += fx
-                    fd[6 * node + 3 + i] += mx
+                _rotate_add(fd, 6 * conn[e, k], E, fl, 6 * k)
 
 
 @njit(cache=True)
@@ -403,11 +385,7 @@ def membrane_forces(conn, X0l, K, x, f, ndn, energy, d_out, d_prev, cd, fd):
             for i in range(3):
                 f[ndn * node + i] += E[i, 0] * fl[2 * k] + E[i, 1] * fl[2 * k + 1]
         if cd != 0.0:
-            for i in range(6):
-                fi = 0.0
-                for j in range(6):
-                    fi += K[e, i, j] * (d[j] - d_prev[e, j])
-                fl[i] = cd * fi
+            _damping_local(K, e, d, d_prev, cd, fl)
             for k in range(3):
                 node = conn[e, k]
                 for i in range(3):
