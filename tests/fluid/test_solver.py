@@ -584,3 +584,42 @@ def test_moving_walls_allocate_nothing_per_step():
     tracemalloc.stop()
     rows = int((P.kind[:n] == Kind.BOUNDARY).sum())
     assert peak < 2 * 8 * rows, (peak, rows)  # well under one float per row
+
+
+@pytest.mark.parametrize("kernel", ["cubic", "wendland"])
+def test_artificial_viscosity_of_a_pair_is_eq_3(kernel):
+    """The size of Pi_ij, not only its sign: two approaching rows (rho, c different), the extra
+    acceleration of each is -m_j Pi_ij grad_i W_ij with Pi_ij = (-alpha c_ij phi_ij + beta
+    phi_ij^2) / rho_ij, phi_ij = h v_ij.x_ij / (|x_ij|^2 + (varphi h)^2), c_ij and rho_ij the
+    means (paper eq. 3), computed here from the kernel's dW/dq. A factor 2 on the alpha term
+    (review mutation) passed every other fluid test but one time-step comparison."""
+    from fluid.kernels import KERNELS, dw_dq, sigma
+    dx = 0.01
+    pts = np.array([[0.0, 0.0, 0.0], [0.9 * dx, 0.4 * dx, 0.0]])
+    alpha, beta = 0.3, 1.7
+    accs = []
+    for a_, b_ in ((0.0, 0.0), (alpha, beta)):
+        P = new_particles(pts, np.zeros((0, 3)))
+        P.rho[:2] = (1000.0, 1010.0)
+        P.m[:2] = (0.1, 0.13)
+        P.v[0, :2], P.v[1, :2] = (0.4, 0.1), (-0.3, -0.2)
+        cfg = FluidConfig(dim=2, dx=dx, c0=20.0, g=0.0, alpha=a_, beta=b_, kernel=kernel)
+        S = FluidSolver(cfg, P)
+        order = np.argsort(P.gid[:2])
+        accs.append(P.a[:2][order].copy())
+        c = P.c[:2][order].copy()
+    extra = accs[1] - accs[0]
+    h = cfg.h_factor * dx
+    xij = pts[0, :2] - pts[1, :2]
+    vij = np.array([0.4, 0.1]) - np.array([-0.3, -0.2])
+    r = np.linalg.norm(xij)
+    assert vij @ xij < 0.0 and r < 2 * h
+    phi = h * (vij @ xij) / (r * r + (cfg.varphi * h) ** 2)
+    c_ij = 0.5 * (c[0] + c[1])
+    assert c[1] > c[0] > 0.0  # the Tait sound speeds differ: the mean is used
+    Pi = (-alpha * c_ij * phi + beta * phi * phi) / (0.5 * (1000.0 + 1010.0))
+    s = sigma(KERNELS[kernel], 2, h)
+    gradW = dw_dq(KERNELS[kernel], r / h, s) / h * xij / r  # grad_i W_ij
+    assert extra[0, :2] == pytest.approx(-0.13 * Pi * gradW, rel=1e-9)
+    assert extra[1, :2] == pytest.approx(+0.1 * Pi * gradW, rel=1e-9)
+    assert np.all(extra[:, 2] == 0.0)
