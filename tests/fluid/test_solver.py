@@ -623,3 +623,55 @@ def test_artificial_viscosity_of_a_pair_is_eq_3(kernel):
     assert extra[0, :2] == pytest.approx(-0.13 * Pi * gradW, rel=1e-9)
     assert extra[1, :2] == pytest.approx(+0.1 * Pi * gradW, rel=1e-9)
     assert np.all(extra[:, 2] == 0.0)
+
+
+@pytest.mark.parametrize("kernel", ["cubic", "wendland"])
+def test_density_diffusion_is_the_delta_sph_term_and_spares_the_hydrostatic_field(kernel):
+    """The size of the delta-SPH term, not only its sign (Molteni & Colagrossi 2009 with the
+    dynamic density of Fourtakas et al. 2019, forces.py docstring): at rest, D_i = delta h c0
+    sum_j 2 (rho_ji - rho^H_ji) (x_ji.grad_i W_ij) / (|x_ij|^2 + eta^2) V_j, rho^H_ji =
+    rho0 g.x_ji / c0^2, eta^2 = 0.01 h^2, computed here from the kernel's dW/dq; and a density
+    that grows linearly with depth at rho0 g / c0^2 is not diffused at all. Halving the
+    coefficient or dropping rho^H (review mutations) passed every fluid test before."""
+    from fluid.kernels import KERNELS, dw_dq, sigma
+    dx, c0, delta, rho0, g = 0.01, 20.0, 0.1, 1000.0, 9.81
+    rng = np.random.default_rng(11)
+    pts = lattice((0, 0), (8 * dx, 8 * dx), dx, 2)
+    pts[:, :2] += 0.25 * dx * rng.uniform(-1, 1, (len(pts), 2))
+    m = 1000.0 * dx * dx * (1 + 0.1 * rng.uniform(-1, 1, len(pts)))
+    y = pts[:, 1]
+    fields = {"random": rho0 * (1 + 0.01 * rng.uniform(-1, 1, len(pts))),
+              "hydrostatic": rho0 * (1 + g * (1.0 - y) / c0 ** 2)}
+    cfg = FluidConfig(dim=2, dx=dx, c0=c0, g=g, delta=delta, alpha=0.0, kernel=kernel)
+    h = cfg.h_factor * dx
+    s = sigma(KERNELS[kernel], 2, h)
+    gvec = np.array([0.0, -g])
+    for name, rho in fields.items():
+        rates = {}
+        for dl in (0.0, delta):
+            P = new_particles(pts, np.zeros((0, 3)))
+            P.rho[:len(pts)] = rho
+            P.m[:len(pts)] = m
+            FluidSolver(FluidConfig(**{**cfg.__dict__, "delta": dl}), P)
+            order = np.argsort(P.gid[:len(pts)])
+            rates[dl] = P.drho[:len(pts)][order].copy()
+        assert np.all(rates[0.0] == 0.0)  # at rest without diffusion: no rate
+        D = rates[delta]
+        xij = pts[:, None, :2] - pts[None, :, :2]
+        r = np.linalg.norm(xij, axis=2)
+        near = (r > 0) & (r < 2 * h)
+        q = np.where(near, r / h, 0.0)
+        dWdr = np.array([[dw_dq(KERNELS[kernel], qq, s) for qq in row] for row in q]) / h
+        gradW = np.where(near[..., None], dWdr[..., None] * xij / np.where(near, r, 1.0)[..., None], 0.0)
+        x_ji_gradW = np.einsum("ijk,ijk->ij", -xij, gradW)
+        rho_ji = rho[None, :] - rho[:, None]
+        rho_H_ji = rho0 * np.einsum("k,ijk->ij", gvec, -xij) / c0 ** 2
+        V = m / rho
+        ref = delta * h * c0 * np.sum(2 * (rho_ji - rho_H_ji) * x_ji_gradW / (r ** 2 + 0.01 * h * h)
+                                      * V[None, :] * near, axis=1)
+        if name == "random":
+            scale = np.abs(ref).max()
+            assert scale > 0 and np.abs(D - ref).max() < 1e-9 * scale
+        else:
+            # rho_ji - rho^H_ji = 0 for every pair: the term vanishes to round-off
+            assert np.abs(ref).max() < 1e-9 and np.abs(D).max() < 1e-9
