@@ -56,3 +56,18 @@ def test_gamma_seven_takes_the_products():
     r3 = r * (r * r)
     assert np.array_equal(p, 1000.0 * 30.0 * 30.0 / 7.0 * (r3 * r3 * r - 1.0))
     assert np.array_equal(c, 30.0 * r3)
+
+
+@pytest.mark.parametrize("eos_id,gamma", [(eos.TAIT, 7.0), (eos.TAIT, 2.0), (eos.TAIT, 7.5), (eos.LINEAR, 7.0)])
+def test_background_pressure_shifts_every_pressure_by_p0(eos_id, gamma):
+    """p0 (a --set option) is added on every path of eq. 5 and the linear EOS: p(rho0) = p0,
+    p - p0 is the p0 = 0 pressure, c does not change, and the inverse returns rho (the other
+    tests used p0 = 0 only: dropping p0 from the gamma = 7 path passed them; review mutation)."""
+    rho = np.concatenate([[1000.0], np.linspace(990.0, 1010.0, 11)])
+    p, c, p_ref, c_ref = (np.empty_like(rho) for _ in range(4))
+    eos.pressure(rho, p, c, len(rho), eos_id, 1000.0, 30.0, gamma, 5000.0, -np.inf)
+    eos.pressure(rho, p_ref, c_ref, len(rho), eos_id, 1000.0, 30.0, gamma, 0.0, -np.inf)
+    assert p[0] == 5000.0
+    assert np.allclose(p - 5000.0, p_ref, rtol=0, atol=1e-9 * np.abs(p_ref).max())
+    assert np.array_equal(c, c_ref)
+    assert np.allclose(eos.density(p, eos_id, 1000.0, 30.0, gamma, 5000.0), rho, rtol=1e-13)
