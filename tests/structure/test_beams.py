@@ -114,3 +114,25 @@ def test_3d_beam_stress_uses_both_fibre_distances():
     g.fl[:] = 0.0
     g.fl[:, 4] = 100.0  # My
     assert np.isclose(g.stress()[0], 100.0 * (h / 2) / sec.Iy, rtol=1e-12)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_damped_explicit_run_settles_to_the_axial_elongation(dim):
+    """An axial tip load on the corotational beam's internal forces (structure/kernels.py):
+    the damped explicit run settles at the bar's elongation P L / (E A) and does not bend.
+    The other beam tests load it across only (static_solve uses the linear K): halving the
+    axial strain of the 2D corotational beam (review mutation) passed them."""
+    n = 8
+    s0, sec = cantilever(n, dim)
+    w1 = cantilever_omega(1, L, STEEL.E, sec.I, STEEL.rho, sec.A)
+    Pax = 1.0e4  # elongation 1.2e-4 m, 1e-4 L: linear
+    load = [Pax, 0.0] if dim == 2 else [Pax, 0.0, 0.0]
+    s, _ = cantilever(n, dim, load=load, damping=2.0 * w1)
+    t_end = 12.0 / w1
+    while s.t < t_end:
+        s.advance()
+    ref = Pax * L / (STEEL.E * sec.A)
+    err = abs((s.x[n, 0] - L) / ref - 1)
+    print(f"explicit settled axial elongation error ({dim}D): {err:.2e} after {s.steps} steps")
+    assert err < 1e-5  # measured 9e-8
+    assert np.abs(s.x[n, 1:dim]).max() < 1e-6 * ref  # no bending
