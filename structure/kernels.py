@@ -110,7 +110,7 @@ def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out, d_out, d_prev, c
     the rigid rotation of the chord; f_l = K d, except the shear forces (M1 + M2) / l of the
     current length l (K has L0: the forces were then not the gradient of the strain energy, and
     their moment about a point did not vanish: 1.8 % of the end moments at 1 % strain), as
-    d alpha / d w = 1 / l gives them (Crisfield 1991, eq. 7.26); global forces by the current
+    d alpha / d w = 1 / l gives them (Crisfield 1991, sec. 7.3); global forces by the current
     chord angle beta.
     Adds into f (3n), writes energy (ne) = d.K d / 2, fl_out (ne, 6) = f_l and d_out (ne, 6) = d.
     Stiffness-proportional damping (cd = -beta / dt, 0: none): adds cd K (d - d_prev) into fd,
