@@ -1104,6 +1104,70 @@ class Contact:
                       vn3, self.faces, C["kid"], C["h"], C["snorm"], C["gx"], C["gy"], lo, 1.0 / cell, int(nc[0]),
                       int(nc[1]), C["start"], C["items"], float(dt), a_out, f_nodes, self.stats)
 
+    # -- orientation ----------------------------------------------------------------------
+    def wrong_side(self, P, xn3: np.ndarray):
+        """Fluid particles on each side of the one-sided faces in the configuration xn3: arrays
+        (behind, in front) (nf,) of the local fluid rows whose projection falls inside face f
+        with -(h_c + depth) <= d < 0 (behind) or 0 <= d < h_c + depth (in front). A face
+        oriented away from its water has its wet rows behind it."""
+        n = P.n_local
+        x = P.x[:n][P.kind[:n] == FLUID]
+        nf = len(self.faces)
+        behind = np.zeros(nf, np.int64)
+        front = np.zeros(nf, np.int64)
+        reach = (self.hc + self.depth) * (1.0 + 1e-9)
+        xn3 = np.asarray(xn3, dtype=float)
+        for f in np.nonzero(~self.two_sided)[0]:
+            pa = xn3[self.faces[f, 0]]
+            if self.dim == 2:
+                t = xn3[self.faces[f, 1]] - pa
+                L2 = t[0] ** 2 + t[1] ** 2
+                nrm = np.array([t[1], -t[0], 0.0]) / math.sqrt(L2)
+                r = x - pa
+                inside = (r[:, :2] @ t[:2] >= 0.0) & (r[:, :2] @ t[:2] <= L2)
+            else:
+                e1 = xn3[self.faces[f, 1]] - pa
+                e2 = xn3[self.faces[f, 2]] - pa
+                nrm = np.cross(e1, e2)
+                nrm /= np.linalg.norm(nrm)
+                r = x - pa
+                d11, d12, d22 = e1 @ e1, e1 @ e2, e2 @ e2
+                r1, r2 = r @ e1, r @ e2
+                den = d11 * d22 - d12 * d12
+                wb = (d22 * r1 - d12 * r2) / den
+                wc = (d11 * r2 - d12 * r1) / den
+                inside = (wb >= -BARY_TOL) & (wc >= -BARY_TOL) & (1.0 - wb - wc >= -BARY_TOL)
+            d = r @ nrm
+            behind[f] = int(np.count_nonzero(inside & (d < 0.0) & (d >= -reach)))
+            front[f] = int(np.count_nonzero(inside & (d >= 0.0) & (d < reach)))
+        return behind, front
+
+    def check_orientation(self, P, xn3: np.ndarray, what: str = "faces", reduce=None) -> None:
+        """ValueError when one-sided faces have more fluid rows behind them than in front at
+        the start (wrong_side): their normals point away from the water, and the contact would
+        push the water through them (3D plate, dx 0.02 m, h_c 0.015 m: the first row went
+        through to the dry side at 15 m/s with no message, and the run stopped later with
+        'penetrated ...; raise the contact speed or omega'; with the default h_c = dx / 2 it
+        stopped at once with that message). reduce: sums a vector over the fluid ranks (a
+        decomposed fluid; every rank then decides alike)."""
+        behind, front = self.wrong_side(P, xn3)
+        if reduce is not None:
+            tot = np.asarray(reduce(np.concatenate([behind, front]))).sum(axis=0).astype(np.int64)
+            behind, front = tot[:len(behind)], tot[len(behind):]
+        bad = np.nonzero((behind > 0) & (behind > front))[0]
+        if not len(bad):
+            return
+        f = int(bad[np.argmax(behind[bad])])
+        order = "(a, b) -> (b, a)" if self.dim == 2 else "(a, b, c) -> (a, c, b)"
+        normal = "(t_y, -t_x), t = b - a" if self.dim == 2 else "(b - a) x (c - a)"
+        raise ValueError(
+            f"contact: {len(bad)} of {int(np.count_nonzero(~self.two_sided))} one-sided {what} have the water "
+            f"behind them at the start ({int(behind[bad].sum())} particle-face pairs within h_c + depth = "
+            f"{self.hc + self.depth:.3e} m behind, {int(front[bad].sum())} in front; face {f}: "
+            f"{int(behind[f])} behind): their normals {normal} point away from the water, and the contact "
+            f"would push it through them; allowed: normals into the water (reverse the node order "
+            f"{order}), or two_sided for a structure wetted on both sides")
+
     # -- tied contact ---------------------------------------------------------------------
     def tie(self, P, xn3: np.ndarray) -> int:
         """Tie the fluid particles within cfg.tie_dist of a face now (2D); returns their count."""

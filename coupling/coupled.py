@@ -421,6 +421,10 @@ class Coupled:
             self.contact = Contact(self.faces, self.dim, cfg.dx, cfg.h, cfg.c0, contact, flags,
                                    self.pf.initial_data("Mass"))
             xn0 = self.pf.initial_data("Position")
+            # faces oriented away from their water push it through (Contact.check_orientation);
+            # on every fluid rank alike (a replicated or not yet decomposed fluid: all rows)
+            self.contact.check_orientation(fluid_solver.P, xn0, f"faces of {names!r}",
+                                           tr.fluid_gather if getattr(fluid_solver, "distributed", False) else None)
             if self.contact.cfg.tie_dist > 0:   # ties by gid, made on the whole fluid
                 self.contact.tie(fluid_solver.P, xn0)
             if decompose and tr.n_fluid > 1 and not getattr(fluid_solver, "distributed", False):
