@@ -635,6 +635,23 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             wb = (d22 * r1_ - d12 * r2_) / den
             wc = (d11 * r2_ - d12 * r1_) / den
             wa = 1.0 - wb - wc
+            if dt > 0.0 and two_sided[f]:
+                # crossed this face's plane in the last drift, inside this face: seen here, not
+                # only by the face it projects on now (near an edge the crossing point lies in
+                # the neighbour, which no longer holds the particle: it was pushed on through)
+                wx = v[i, 0] - (wa * vn[ia, 0] + wb * vn[ib, 0] + wc * vn[ic, 0])
+                wy = v[i, 1] - (wa * vn[ia, 1] + wb * vn[ib, 1] + wc * vn[ic, 1])
+                wz = v[i, 2] - (wa * vn[ia, 2] + wb * vn[ib, 2] + wc * vn[ic, 2])
+                wn = wx * nx + wy * ny + wz * nz
+                dp = d - dt * wn
+                if (dp > 0.0 and d < 0.0) or (dp < 0.0 and d > 0.0):
+                    tau = d / wn
+                    hr1 = (rx - tau * wx) * e1x + (ry - tau * wy) * e1y + (rz - tau * wz) * e1z
+                    hr2 = (rx - tau * wx) * e2x + (ry - tau * wy) * e2y + (rz - tau * wz) * e2z
+                    hb = (d22 * hr1 - d12 * hr2) / den
+                    hcc = (d11 * hr2 - d12 * hr1) / den
+                    if hb >= -BARY_TOL and hcc >= -BARY_TOL and 1.0 - hb - hcc >= -BARY_TOL:
+                        dmax2 = max(dmax2, 1.0 + abs(d) / hc)
             if wa < -BARY_TOL or wb < -BARY_TOL or wc < -BARY_TOL:
                 continue
             sgn, d, touching, behind_face = _signed_gap(d, two_sided[f], hc, depth)

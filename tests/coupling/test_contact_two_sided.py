@@ -99,3 +99,22 @@ def test_two_sided_crossing_is_reduced_over_fluid_ranks():
     side = types.SimpleNamespace(contact=C, tr=TwoRanks())
     with pytest.raises(StabilityError, match="crossed a two-sided face"):
         FluidSide._reduce_counters(side, 0, 0)
+
+
+def test_a_drift_over_the_mid_surface_near_an_edge_is_seen():
+    """The same drift (normal -10 m/s, from +0.15 h_c to -0.15 h_c) over the diagonal edge of
+    two coplanar triangles, with a tangential 5 m/s each way: it crossed the plane in face 0
+    and now projects on face 1, which saw no crossing of its own (the crossing point is outside
+    it) and pushed the particle on through (a_z -1.0e4 m/s^2, through 0.85 < 0.9, no stop;
+    review helper). Every two-sided face in the particle's cell now tests its own crossing."""
+    xn = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    faces = np.array([[0, 1, 2], [0, 2, 3]])             # the edge (0, 2) on y = x
+    c = Contact(faces, 3, dx=2 * HC, h=0.013, c0=20.0, two_sided=True)
+    dt = 0.3 * HC / 10.0
+    assert dt <= c.dt_limit(1.0, 11.2)
+    p, v = np.array([0.4999, 0.5001, -0.15 * HC]), np.array([-5.0, 5.0, -10.0])
+    back = p - (p[2] / v[2]) * v                         # where it crossed the plane z = 0
+    assert back[1] < back[0] and p[1] > p[0]             # in face 0; now over face 1
+    a, fn = np.zeros((1, 3)), np.zeros((len(xn), 3))
+    with pytest.raises(StabilityError, match="crossed a two-sided face"):
+        c.compute(particles([p], [v]), xn, np.zeros_like(xn), a, fn, dt_cross=dt)
