@@ -1126,28 +1126,39 @@ class Contact:
         """Fluid particles on each side of the one-sided faces in the configuration xn3: arrays
         (behind, in front) (nf,) of the local fluid rows whose projection falls inside face f
         with -(h_c + depth) <= d < 0 (behind) or 0 <= d < h_c + depth (in front). A face
-        oriented away from its water has its wet rows behind it."""
+        oriented away from its water has its wet rows behind it. Each face looks only at the
+        rows within its bounding sphere plus the reach (a k-d tree of the rows), so a large
+        3D build does not scan every row per face."""
+        from scipy.spatial import cKDTree
         n = P.n_local
         x = P.x[:n][P.kind[:n] == FLUID]
         nf = len(self.faces)
         behind = np.zeros(nf, np.int64)
         front = np.zeros(nf, np.int64)
+        one = np.nonzero(~self.two_sided)[0]
+        if not len(x) or not len(one):
+            return behind, front
         reach = (self.hc + self.depth) * (1.0 + 1e-9)
         xn3 = np.asarray(xn3, dtype=float)
-        for f in np.nonzero(~self.two_sided)[0]:
-            pa = xn3[self.faces[f, 0]]
+        corners = xn3[self.faces[one]]                      # (k, 2 or 3, 3)
+        centre = corners.mean(axis=1)
+        radius = np.sqrt(((corners - centre[:, None, :]) ** 2).sum(axis=2)).max(axis=1) + reach
+        near = cKDTree(x).query_ball_point(centre, radius)
+        for f, rows in zip(one, near):
+            if not rows:
+                continue
+            r = x[rows] - xn3[self.faces[f, 0]]
             if self.dim == 2:
-                t = xn3[self.faces[f, 1]] - pa
+                t = xn3[self.faces[f, 1]] - xn3[self.faces[f, 0]]
                 L2 = t[0] ** 2 + t[1] ** 2
                 nrm = np.array([t[1], -t[0], 0.0]) / math.sqrt(L2)
-                r = x - pa
-                inside = (r[:, :2] @ t[:2] >= 0.0) & (r[:, :2] @ t[:2] <= L2)
+                rt = r[:, :2] @ t[:2]
+                inside = (rt >= 0.0) & (rt <= L2)
             else:
-                e1 = xn3[self.faces[f, 1]] - pa
-                e2 = xn3[self.faces[f, 2]] - pa
+                e1 = xn3[self.faces[f, 1]] - xn3[self.faces[f, 0]]
+                e2 = xn3[self.faces[f, 2]] - xn3[self.faces[f, 0]]
                 nrm = np.cross(e1, e2)
                 nrm /= np.linalg.norm(nrm)
-                r = x - pa
                 d11, d12, d22 = e1 @ e1, e1 @ e2, e2 @ e2
                 r1, r2 = r @ e1, r @ e2
                 den = d11 * d22 - d12 * d12
