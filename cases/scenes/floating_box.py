@@ -24,6 +24,19 @@ dx = 0.0125). ``completion=true`` fills the kernel behind the hull (virtual poin
 it balances the box at rest to 1 %, but in the run the box then floats 8-13 % too shallow with
 a noisy first row (experimental, off by default).
 
+Roll (measured by a review helper, no code defect found): the upright box's roll is unstable
+at these spacings, against hydrostatics (GM = 0.042 m, rho g V GM = 4.1 N m/rad). Released
+at its draft (d0_factor 1, no sponge, dx 0.025) its roll stays at round-off for 2.5 s, then
+grows by about 4.5 x per 0.25 s and stops at 3-6e-3 rad; kicked at 0.1 rad/s it settles at
+0.035 rad (dx 0.0125: 0.011 rad). Held at 0.01 rad after settling, the water's moment on it
+restores at first (-0.071 N m, theory -0.042) and turns over within a second (+0.085 to +0.10
+N m): the row of particles under the bottom creeps toward the raised side (0.13 dx in 2 s)
+and moves the support's centre with it. The rigid body's torque from nodal forces and the
+contact's moment are exact (hydrostatic nodal loads on a tilted box give -0.08177 N m at
+0.02 rad for -0.08174). Over 8 s the box also sinks on, to a draft of 0.060 m (20 % deep).
+The scene's metrics are of the heave; a user of roll should expect a tilt of about
+0.035 rad x (dx / 0.025 m)^1.7 and check it at two spacings.
+
 Absorbing ends (chosen): the heave radiates waves (group speed g / (2 omega) ~ 0.56 m/s at
 T_n) that a closed tank reflects back onto the box within about one second, and the
 symmetric sloshing mode of a 1.2 m tank (T = 0.92 s) is close to T_n: without absorption the
