@@ -392,6 +392,20 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             a = faces[f, 0]
             b = faces[f, 1]
             s, d, nx, ny, L = _project2(x[i, 0], x[i, 1], xn[a], xn[b])
+            if dt > 0.0 and two_sided[f]:
+                # crossed this face's line in the last drift, inside this face: seen here, not
+                # only by the face it projects on now (near a shared node the crossing point
+                # lies in the neighbour, which no longer holds the particle; penalty_3d)
+                sc = min(max(s, 0.0), 1.0)
+                wx = v[i, 0] - ((1.0 - sc) * vn[a, 0] + sc * vn[b, 0])
+                wy = v[i, 1] - ((1.0 - sc) * vn[a, 1] + sc * vn[b, 1])
+                wn = wx * nx + wy * ny
+                dp = d - dt * wn
+                if (dp > 0.0 and d < 0.0) or (dp < 0.0 and d > 0.0):
+                    # at s - tau (w . t) / L^2, tau = d / w_n before now (t / L = (-n_y, n_x))
+                    sh = s - (d / wn) * (ny * -wx + nx * wy) / L
+                    if 0.0 <= sh <= 1.0:
+                        dmax2 = max(dmax2, 1.0 + abs(d) / hc)
             # a node shared with a face on the same line: one decision for both faces, from
             # the same numbers (the half-open test on s rounds differently on each side)
             g = prev[f]
@@ -432,15 +446,8 @@ def penalty_2d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             wx = v[i, 0] - ((1.0 - s) * vn[a, 0] + s * vn[b, 0])
             wy = v[i, 1] - ((1.0 - s) * vn[a, 1] + s * vn[b, 1])
             vr = wx * ux + wy * uy
-            if two_sided[f]:
-                fr = delta / hc
-                # on this side for less than the last drift (d < dt vr): it crossed the face
-                # line, at s - tau (w . t) / L^2 (tau = d / vr before now; t / L = (-n_y, n_x))
-                if dt > 0.0 and dt * vr > d:
-                    sh = s - (d / vr) * (ny * -wx + nx * wy) / L
-                    if 0.0 <= sh <= 1.0:
-                        fr = 1.0 + d / hc
-                dmax2 = max(dmax2, fr)
+            if two_sided[f]:   # (a crossing of its line was tested above)
+                dmax2 = max(dmax2, delta / hc)
             acc = w2 * delta - zeta_w * vr
             if acc <= 0.0:
                 continue

@@ -118,3 +118,22 @@ def test_a_drift_over_the_mid_surface_near_an_edge_is_seen():
     a, fn = np.zeros((1, 3)), np.zeros((len(xn), 3))
     with pytest.raises(StabilityError, match="crossed a two-sided face"):
         c.compute(particles([p], [v]), xn, np.zeros_like(xn), a, fn, dt_cross=dt)
+
+
+def test_a_drift_over_the_line_near_a_shared_node_is_seen_2d():
+    """2D analogue: two collinear two-sided segments meeting at x = 0.5; a drift from +0.15 h_c
+    to -0.15 h_c with a tangential 5 m/s crosses the line in segment 0 and ends over segment 1.
+    Segment 0 no longer held the particle (s >= 1: its crossing test was never reached) and
+    segment 1's crossing point lay outside it: no stop (through 0.85), and segment 1 pushed
+    the particle on to the far side. Every two-sided face in the cell now tests its own."""
+    xn = pad(np.array([[0.0, 0.0], [0.5, 0.0], [1.0, 0.0]]))
+    faces = np.array([[1, 0], [2, 1]])                    # normal +y, node 1 shared
+    c = Contact(faces, 2, dx=2 * HC, h=0.013, c0=20.0, two_sided=True)
+    dt = 0.3 * HC / 10.0
+    assert dt <= c.dt_limit(1.0, 11.2)
+    p, v = np.array([0.5001, -0.15 * HC]), np.array([5.0, -10.0])
+    back = p - (p[1] / v[1]) * v                          # where it crossed y = 0
+    assert back[0] < 0.5 < p[0]                           # in segment 0; now over segment 1
+    a, fn = np.zeros((1, 3)), np.zeros((len(xn), 3))
+    with pytest.raises(StabilityError, match="crossed a two-sided face"):
+        c.compute(particles([p], [v]), xn, np.zeros_like(xn), a, fn, dt_cross=dt)
