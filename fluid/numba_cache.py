@@ -10,8 +10,9 @@ besides numba's own stamp, the digest of every ``*.py`` file of the packages the
 so an edit anywhere there recompiles them.
 
 ``stamp_package(path, also=())`` registers a package folder (and the folders it depends on);
-the locators below take over numba's in-tree and user-provided (NUMBA_CACHE_DIR) locators for
-functions defined there and leave every other function to numba.
+the locators below take over numba's user-provided (NUMBA_CACHE_DIR), in-tree and user-wide
+(a read-only source tree) locators for functions defined there and leave every other function
+to numba.
 """
 from __future__ import annotations
 
@@ -71,9 +72,15 @@ def _numba_class(*names):
 
 _IN_TREE = _numba_class("InTreeCacheLocator", "_InTreeCacheLocator")
 _USER = _numba_class("UserProvidedCacheLocator", "_UserProvidedCacheLocator")
+_USER_WIDE = _numba_class("UserWideCacheLocator", "_UserWideCacheLocator")
 _IMPL = _numba_class("CacheImpl", "_CacheImpl")
+# numba's order: the NUMBA_CACHE_DIR folder, the package's __pycache__, and where that is not
+# writable (an installed, read-only tree) the user-wide cache folder; without a stamped
+# user-wide locator numba's own took over there, keyed on the defining file alone (a kernel
+# kept its old inlined helper after an update in place: 1.0 after the helper changed to 2)
+_BASES = (_USER, _IN_TREE, _USER_WIDE)
 LOCATORS = tuple(type(f"Package{base.__name__.lstrip('_')}", (_PackageStamp, base), {"__module__": __name__})
-                 for base in (_USER, _IN_TREE) if base is not None)
+                 for base in _BASES if base is not None)
 
 
 def stamp_package(path: str | Path, also: tuple[str | Path, ...] = ()) -> None:
@@ -82,8 +89,8 @@ def stamp_package(path: str | Path, also: tuple[str | Path, ...] = ()) -> None:
     folder = Path(os.path.abspath(path))
     _PACKAGES[folder] = (folder,) + tuple(Path(os.path.abspath(p)) for p in also)
     classes = getattr(_IMPL, "_locator_classes", None)
-    if classes is None or len(LOCATORS) != 2:  # another numba layout: its own per-file stamps
+    if classes is None or len(LOCATORS) != len(_BASES):  # another numba layout: its own per-file stamps
         return
-    for loc in reversed(LOCATORS):  # ahead of numba's own: user-provided dir first, then in-tree
+    for loc in reversed(LOCATORS):  # ahead of numba's own: user-provided dir, in-tree, user-wide
         if loc not in classes:
             classes.insert(0, loc)

@@ -61,3 +61,34 @@ def test_the_solver_packages_are_stamped():
     assert type(symmetric._continuity_rows._cache._impl._locator) in LOCATORS
     loc = contact.penalty_2d._cache._impl._locator
     assert type(loc) in LOCATORS and {p.name for p in loc._package_folders} == {"coupling", "fluid"}
+
+
+def test_a_read_only_tree_keeps_the_stamp(tmp_path):
+    """Where the package's __pycache__ cannot be written (an installed, read-only tree; here a
+    file in its place, which stops root too) numba caches in the user-wide folder: its own
+    locator there keys on the defining file only, and after the helper changed from 1 to 2
+    the kernel still gave 1 (review helper: the same as a tree made read-only for a non-root
+    user). The stamped user-wide locator recompiles."""
+    root = tmp_path / "tree"
+    root.mkdir()
+    _package(root, "ro_pkg", True, 1.0)
+    for d in (root / "ro_pkg" / "__pycache__",):
+        d.write_text("not a folder")   # numba's in-tree cache (and Python's bytecode) cannot go here
+    cache = tmp_path / "cache"
+    code = "from ro_pkg.kernel import loop; print(loop(1.0), type(loop._cache._impl._locator).__name__)"
+    env = {"PYTHONPATH": f"{root}:{ROOT}", "PATH": "/usr/bin:/bin", "HOME": str(tmp_path),
+           "XDG_CACHE_HOME": str(cache)}
+
+    def run():
+        r = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120,
+                           env=env)
+        assert r.returncode == 0, r.stderr
+        value, locator = r.stdout.strip().splitlines()[-1].split()
+        return float(value), locator
+
+    assert run()[0] == 1.0
+    assert any(cache.rglob("*.nbi"))   # it did cache, in the user-wide folder
+    _package(root, "ro_pkg", True, 2.0)   # the helper's file only
+    value, locator = run()
+    assert locator.startswith("Package"), locator
+    assert value == 2.0
