@@ -7,7 +7,7 @@ import pytest
 from structure.analysis import cantilever_omega, cantilever_tip_deflection, spectral_peak
 from structure import BeamSection, Structure, StructureMesh, assembly
 
-from structure_helpers import L, STEEL, cantilever
+from structure_helpers import B, L, STEEL, cantilever
 
 P = 10.0  # tip load [N]: tip deflection L/1000 keeps the corotational run linear
 
@@ -136,3 +136,26 @@ def test_damped_explicit_run_settles_to_the_axial_elongation(dim):
     print(f"explicit settled axial elongation error ({dim}D): {err:.2e} after {s.steps} steps")
     assert err < 1e-5  # measured 9e-8
     assert np.abs(s.x[n, 1:dim]).max() < 1e-6 * ref  # no bending
+
+
+def test_3d_static_tip_twist_is_saint_venant():
+    """A tip torque T on the 3D cantilever twists its tip by T L / (G J). J of the square
+    section against Saint-Venant's exact value 0.140577 a^4 (Timoshenko & Goodier, "Theory of
+    Elasticity", sec. 109; Roark's formula, sections.py, gives 0.14083 a^4: +0.18 %), and the
+    P1 torsion element is exact for a uniform twist. No other test loaded the beam in torsion:
+    GJ scaled by 1.1 in assembly.beam3d_local (review mutation) passed every structure test."""
+    n, T = 8, 10.0
+    s, sec = cantilever(n, 3)
+    f = np.zeros(s.n_nodes * s.ndn)
+    f[s.ndn * n + 3] = T  # moment about the beam axis x
+    u = s.static_solve(f)
+    twist = u[s.ndn * n + 3]
+    G = STEEL.E / (2.0 * (1.0 + STEEL.nu))
+    assert np.isclose(twist, T * L / (G * sec.J), rtol=1e-10)
+    ref = T * L / (G * 0.140577 * B ** 4)
+    err = abs(twist / ref - 1)
+    print(f"tip twist against Saint-Venant: {err:.2e}")
+    assert err < 3e-3  # Roark's J: 1.8e-3
+    # pure torsion: no bending, no axial motion
+    others = np.delete(u[s.ndn * n:s.ndn * n + 6], 3)
+    assert np.abs(others).max() < 1e-9 * abs(twist) * L
