@@ -159,3 +159,24 @@ def test_3d_static_tip_twist_is_saint_venant():
     # pure torsion: no bending, no axial motion
     others = np.delete(u[s.ndn * n:s.ndn * n + 6], 3)
     assert np.abs(others).max() < 1e-9 * abs(twist) * L
+
+
+def test_3d_first_torsion_frequency_of_a_fine_cantilever():
+    """40 elements of 25 mm on the 20 x 20 mm cantilever: the torsional nodal inertia
+    rho Ip L / 2 is 4 x the HRZ bending value rho A L^3 / 78, so the isotropic rotary inertia
+    (beam3d_local: the larger) is the torsional one, and the first torsion mode is the
+    shaft's omega = (pi / 2L) sqrt(G J / (rho Ip)), Ip = b^4 / 6, J = 0.140577 b^4
+    (Saint-Venant). Taking the bending value only (review mutation: the polar inertia dropped
+    from the lumped mass) doubled it and passed every structure test."""
+    n = 40
+    s, sec = cantilever(n, 3)
+    w, phi = s.modes(12)
+    ndn = s.ndn
+    tw = np.array([np.sum(phi[3::ndn, k] ** 2) / np.sum(phi[:, k] ** 2) for k in range(w.size)])
+    k = int(np.argmax(tw))
+    assert tw[k] > 0.99  # a pure twist
+    G = STEEL.E / (2.0 * (1.0 + STEEL.nu))
+    ref = 0.5 * np.pi / L * np.sqrt(G * 0.140577 * B ** 4 / (STEEL.rho * B ** 4 / 6.0))
+    err = abs(w[k] / ref - 1)
+    print(f"first torsion frequency {w[k]:.1f} rad/s, reference {ref:.1f}: error {err:.2e}")
+    assert err < 3e-3
