@@ -278,3 +278,35 @@ def test_a_light_body_on_an_element_node_lowers_the_stable_step(dim):
     for _ in range(20000):
         s.advance()
     assert np.abs(s.x - s.X0).max() < 1e-4
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_off_centre_nodal_load_spins_the_body_by_r_cross_f(dim):
+    """A force F on a body node at r from the CG: dL/dt = r x F and dv/dt = F / m (Euler's
+    laws). Over a short run (rotation 1e-5 rad, so r barely turns) L = (r x F) t. The other
+    rigid-body tests load bodies at the CG, by gravity or through a beam: the torque summed as
+    F x r (sign flipped, review mutation) passed them all but an airbag stability test."""
+    m, I3 = 4.0, 2.0
+    if dim == 3:
+        pts = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+        inertia = np.diag([1.0, 1.5, I3])
+        F = [0.0, 1.0, 0.0]
+    else:
+        pts = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]])
+        inertia = I3
+        F = [0.0, 1.0]
+    s = Structure(StructureMesh(pts, {}))
+    s.add_rigid_body(list(range(len(pts))), mass=m, inertia=inertia, cg=[0.0] * dim, name="box")
+    s.add_load([0], F)  # r = (1, 0, 0), r x F = (0, 0, 1)
+    s.finalize()
+    b = s.rigid_bodies[0]
+    dt = 1e-4
+    for _ in range(100):
+        s.advance(dt)
+    t = s.t - 0.5 * dt  # leap-frog: the velocities are at t(n+1/2) (half kick first)
+    if dim == 3:
+        assert np.allclose(b.L, [0.0, 0.0, t], rtol=0.0, atol=1e-4 * t)
+        assert np.allclose(b.v, [0.0, t / m, 0.0], rtol=0.0, atol=1e-9 * t)
+    else:
+        assert np.isclose(b.omega, t / I3, rtol=1e-4)
+        assert np.allclose(b.v, [0.0, t / m], rtol=0.0, atol=1e-9 * t)
