@@ -604,7 +604,7 @@ def test_artificial_viscosity_of_a_pair_is_eq_3(kernel):
         P.m[:2] = (0.1, 0.13)
         P.v[0, :2], P.v[1, :2] = (0.4, 0.1), (-0.3, -0.2)
         cfg = FluidConfig(dim=2, dx=dx, c0=20.0, g=0.0, alpha=a_, beta=b_, kernel=kernel)
-        S = FluidSolver(cfg, P)
+        FluidSolver(cfg, P)  # its constructor computes the accelerations
         order = np.argsort(P.gid[:2])
         accs.append(P.a[:2][order].copy())
         c = P.c[:2][order].copy()
