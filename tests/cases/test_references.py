@@ -43,3 +43,26 @@ def test_cantilever_beta_l_are_roots_of_the_frequency_equation():
     roots = [brentq(lambda x: 1 + math.cos(x) * math.cosh(x), lo, hi) for lo, hi in ((1, 3), (4, 5.5), (7, 8.5))]
     assert np.allclose(BETA_L, roots, rtol=1e-8)
     assert np.allclose(BETA_L, [1.87510, 4.69409, 7.85476], atol=6e-6)
+
+
+def test_plate_static_deflection_is_validation_md_number():
+    """validation.md section 3: w = q L^4 / (384 D), D = E h^3 / (12 (1 - nu^2)),
+    q = rho g Hw + rho_s g h -> -6.86e-5 m (water only -6.43e-5 m), at the scene's defaults.
+    384 -> 385, the plate's weight dropped from q and (1 - nu^2) -> (1 - nu) passed every cases
+    test but the slow deflection runs (review mutations; 385 passed those too: 0.26 %)."""
+    from cases.scenes.plate_hydrostatic import plate_deflection_ref
+    sc = get("plate-hydrostatic")
+    cfg = sc.resolve({})
+    assert (cfg["L"], cfg["Hw"], cfg["h"], cfg["E"], cfg["nu"], cfg["rho_s"]) == (1.0, 2.0, 0.05, 67.5e9, 0.34, 2700.0)
+    w = plate_deflection_ref(cfg["L"], cfg["Hw"], cfg["h"], cfg["E"], cfg["nu"], cfg["rho_s"])
+    assert w == pytest.approx(-6.86e-5, rel=1e-3)
+    assert plate_deflection_ref(1.0, 2.0, 0.05, 67.5e9, 0.34, 0.0) == pytest.approx(-6.43e-5, rel=1e-3)
+    # the metric is the mean mid-span deflection over the last half against it
+    t = np.linspace(0.0, 1.0, 501)
+    g = {"t": t, "w_mid": np.where(t >= 0.5, -6.86e-5, 0.0), "load_mean": np.full(t.size, 1000 * 9.81 * 2.0),
+         "substeps": np.ones(t.size)}
+    model = type("M", (), {"t": 1.0})()
+    m = sc.metrics(model, {"gauges.csv": g, "coupling.csv": {"coupling_share": [0.1], "crossings": [0.0]}}, cfg)
+    assert m["deflection_ref"] == pytest.approx(-6.86e-5, rel=1e-3)
+    assert m["deflection_error_rel"] < 1e-3 and m["load_error_rel"] < 1e-12
+
