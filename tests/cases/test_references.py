@@ -66,3 +66,42 @@ def test_plate_static_deflection_is_validation_md_number():
     assert m["deflection_ref"] == pytest.approx(-6.86e-5, rel=1e-3)
     assert m["deflection_error_rel"] < 1e-3 and m["load_error_rel"] < 1e-12
 
+
+def test_slamming_coefficient_definition_and_windows():
+    """validation.md section 5: Cs = F / (rho V^2 D / 2) against s = V t, s/D (not R); the
+    metric windows 0 < s/D <= 0.1 (and 0-0.02, 0.02-0.05, 0.05-0.1) against the
+    Campbell-Weynberg means by quadrature (4.371, 3.143, 2.193; 2.913 over the whole window).
+    Cs on rho V^2 D (the 1/2 dropped) passed every cases test: it halves Cs and the 30 m/s
+    entry's slamming_cw_error_rel read 0.27 instead of 0.45 (review mutation)."""
+    from cases.runner import run
+    import tempfile
+    sc = get("cylinder-drop-rigid")
+    cfg = sc.resolve({"dx": 0.0164})
+    V = math.sqrt(2 * 9.81 * 1.0)
+    assert sc.speed(cfg) == pytest.approx(V, rel=1e-14) and cfg["D"] == 0.306
+    with tempfile.TemporaryDirectory() as d:
+        s = run(sc, {"dx": 0.0164, "max_steps": 40, "output_dt": 0.0, "progress_s": 0.0}, d, quiet=True)
+        assert s["status"] == "completed"
+        rows = open(f"{d}/gauges.csv").read().splitlines()
+    head = rows[0].split(",")
+    col = {k: np.array([float(r.split(",")[i]) for r in rows[1:]]) for i, k in enumerate(head)}
+    assert col["Fy"].min() >= 0 and col["Fy"].max() > 0               # the water pushes up (intermittently)
+    assert np.allclose(col["s"], V * col["t"], rtol=1e-6, atol=1e-12)
+    assert np.allclose(col["s_D"], col["s"] / 0.306, rtol=1e-12)
+    assert np.allclose(col["Cs"], col["Fy"] / (0.5 * 1000.0 * V ** 2 * 0.306), rtol=1e-12)
+    assert np.allclose(col["Cs_CW"], 5.15 / (1 + 19 * col["s_D"]) + 0.55 * col["s_D"], rtol=1e-12)
+    # the metric on a synthetic history: Cs on the fit (error ~ 0), then twice it (error 1)
+    f = lambda x: 5.15 / (1 + 19 * x) + 0.55 * x
+    cfg = sc.resolve({})
+    sD = np.linspace(0.0, 0.11, 22001)
+    model = type("M", (), {"t": 0.11 * 0.306 / V})()
+    cpl = {"crossings": [0.0], "coupling_share": [0.1], "max_penetration_hc": [0.0]}
+    for k in (1.0, 2.0):
+        m = sc.metrics(model, {"gauges.csv": {"s_D": sD, "Cs": k * f(sD)}, "coupling.csv": cpl}, cfg)
+        assert m["slamming_window_s_D"] == 0.1
+        assert m["Cs_CW_mean"] == pytest.approx(2.9134, abs=1e-4)
+        assert m["slamming_cw_error_rel"] == pytest.approx(k - 1.0, abs=2e-3)
+        assert sc.windows == ((0.0, 0.02), (0.02, 0.05), (0.05, 0.1))
+        for (a, b), ref in zip(sc.windows, (4.3706, 3.1431, 2.1928)):
+            assert m[f"Cs_mean_{a:g}_{b:g}"] == pytest.approx(k * quad(f, a, b)[0] / (b - a), rel=2e-3)
+            assert quad(f, a, b)[0] / (b - a) == pytest.approx(ref, abs=1e-4)
