@@ -364,7 +364,7 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
                     with view() as whole:
                         metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()} if whole else {}
                     metrics = _from_root(metrics)
-                nan = sorted(k for k, v in metrics.items() if not math.isfinite(v))
+                nan = sorted(k for k, v in metrics.items() if not math.isfinite(v) and k not in scene.nan_by_design)
                 if nan and not message:
                     # (a level gauge that lost the surface, a window with too few samples: NaN
                     # metrics under 'completed' said nothing; a review helper's stress runs)

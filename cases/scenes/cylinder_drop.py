@@ -85,6 +85,7 @@ class CylinderDrop(Scene):
     name = "cylinder-drop"
     summary = "2D water entry of the elastic aluminium ring (paper section 4): bottom deformation and stress"
     rigid = False
+    nan_by_design = {"slamming_cw_error_rel": "the ring slows down; the Campbell-Weynberg fit is for a constant speed"}
     params = (
         Param("D", 0.306, "outer diameter [m]", lo=0.01, hi=100.0),
         Param("wall", 0.003, "wall thickness [m]", lo=1e-5, hi=1.0),
@@ -237,6 +238,7 @@ class CylinderDropRigid(CylinderDrop):
     name = "cylinder-drop-rigid"
     summary = "rigid cylinder at constant speed into water: slamming coefficient vs von Karman, Wagner, Campbell-Weynberg"
     rigid = True
+    nan_by_design = {}
     retired_params = ("E", "nu", "rotary_scale")  # the elastic ring's, ignored here until 2026-12-22
     #: the elastic ring's parameters are not this scene's (a rigid hull at a prescribed speed):
     #: a --set of one is refused by name instead of being recorded and ignored

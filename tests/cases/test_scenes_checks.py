@@ -185,3 +185,17 @@ def test_a_light_plate_whose_contact_sets_a_small_step_runs(tmp_path):
     s = run(get("plate-hydrostatic"), {"dx": 0.1, "t_end": 0.005, "rho_s": 1.0, "output_dt": 0.0,
                                        "progress_s": 0.0}, tmp_path, quiet=True)
     assert s["status"] == "completed" and s["steps"] > 1000
+
+
+def test_a_metric_nan_by_design_is_not_called_missing_data(tmp_path):
+    """The elastic ring's slamming_cw_error_rel is NaN at any length (it slows down; the fit is
+    for a constant speed): the summary's note said the data its window needs was not in the
+    run, i.e. that a longer run would give it (review helper). A whole run now has no note,
+    and the metric stays NaN under its stable name."""
+    import math
+    from cases.runner import run
+    s = run(get("cylinder-drop"), {"dx": "0.0164", "output_dt": "0"}, tmp_path, quiet=True)
+    assert s["status"] == "completed" and "slamming_cw_error_rel" not in s["message"], s["message"]
+    m = s["metrics"]["slamming_cw_error_rel"]
+    assert m is None or math.isnan(m)
+    assert all(v is not None and math.isfinite(v) for k, v in s["metrics"].items() if k != "slamming_cw_error_rel")
