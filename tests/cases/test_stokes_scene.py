@@ -379,3 +379,135 @@ def test_a_gauge_that_loses_the_surface_gives_no_heights(tmp_path):
     for i in range(3):
         if any(math.isnan(float(r[f"eta_g{i}"])) for r in rows):
             assert m[f"height_err_g{i}"] is None or math.isnan(m[f"height_err_g{i}"])
+
+
+# ---------------------------------------------------------------- the scene's metrics on the theory
+def _tait_hydrostatic_pressure(depth, fc, n=400):
+    """Gauge pressure at ``depth`` below the surface of a Tait column, dp/dD = rho(p) g by RK4
+    (independent of fluid.eos.hydrostatic_density's closed form)."""
+    assert fc.eos == "tait"
+    B = fc.rho0 * fc.c0 ** 2 / fc.gamma
+
+    def f(p):
+        return fc.g * fc.rho0 * (1.0 + p / B) ** (1.0 / fc.gamma)
+    p, h = 0.0, depth / n
+    for _ in range(n):
+        k1 = f(p)
+        k2 = f(p + 0.5 * h * k1)
+        k3 = f(p + 0.5 * h * k2)
+        k4 = f(p + h * k3)
+        p += h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+    return p
+
+
+def _theory_series(model, cfg, eta_of=None, w_factor=1.0, extra_drift=(0.0, 0.0, 0.0), dp=0.0):
+    """gauges.csv and tracers.csv as the scene writes them, filled with the second-order wave
+    (fluid/stokes.py, the developed start: no ramp): level gauges at x = i L/3 reading from
+    y = -d/2 up, the deep gauge at (L/2, -d/2), tracers on their labels' Lagrangian orbits
+    (x wrapped into the periodic box). eta_of(t, eta) perturbs the elevations, w_factor the
+    tracers' vertical velocities, extra_drift[j] adds a drift speed to tracer j, dp a constant
+    to the deep pressure."""
+    wave, L, d = model.wave, cfg["L"], cfg["depth"]
+    t = np.arange(0.0, cfg["t_end"] + 1e-9, cfg["sample_dt"])
+    gz = {"t": t, "volume": np.full(t.size, L * d)}
+    for i in range(3):
+        eta = wave.eta(i * L / 3.0, t)
+        gz[f"eta_g{i}"] = (eta if eta_of is None else eta_of(t, eta)) + 0.5 * d
+    gz["p_deep"] = (_tait_hydrostatic_pressure(0.5 * d, model.fluid_cfg)
+                    + wave.dynamic_pressure(0.5 * L, -0.5 * d, t) + dp)
+    tr = {"t": t}
+    for j, label in enumerate(model.tracer_labels):
+        XV = [wave.lagrangian(label[None, :], ti, dim=2) for ti in t]
+        X = np.array([x[0][0] for x in XV])
+        V = np.array([x[1][0] for x in XV])
+        tr[f"tr{j}_x"] = np.mod(X[:, 0] + extra_drift[j] * t, L)
+        tr[f"tr{j}_y"] = X[:, 1]
+        tr[f"tr{j}_u"] = V[:, 0] + extra_drift[j]
+        tr[f"tr{j}_w"] = w_factor * V[:, 1]
+    return {"gauges.csv": gz, "tracers.csv": tr}
+
+
+@pytest.fixture(scope="module")
+def developed_model():
+    sc = get("stokes-73.5-developed")
+    cfg = sc.resolve({"dx": "0.75", "output_dt": "0"})
+    return sc, cfg, sc.build(cfg)
+
+
+def test_metrics_of_the_theorys_own_wave_are_zero(developed_model):
+    """The scene's metrics fed the second-order wave itself (gauges, deep pressure, tracers
+    from fluid/stokes.py over the developed start's 10 periods) give no error: each metric's
+    reference is the theory's. The wave's numbers are checked here from their own formulas
+    (deep water, validation.md section 1): crest a + k a^2/2, trough -a + k a^2/2, period
+    2 pi/sigma with sigma = sqrt(g k)(1 + (ka)^2/2) (amplitude_dispersion)."""
+    sc, cfg, model = developed_model
+    w = model.wave
+    k, a = 2 * math.pi / 73.5, 2.0
+    assert (w.k, w.a) == (pytest.approx(k, rel=1e-14), a)
+    assert w.crest == pytest.approx(a + 0.5 * k * a * a, rel=1e-14)
+    assert w.trough == pytest.approx(-a + 0.5 * k * a * a, rel=1e-14)
+    assert w.T == pytest.approx(2 * math.pi / (math.sqrt(9.81 * k) * (1 + 0.5 * (k * a) ** 2)), rel=1e-14)
+    assert sc.window(cfg, w) == (0.0, cfg["t_end"])
+    m = sc.metrics(model, _theory_series(model, cfg), cfg)
+    for name in ("height_error_rel", "period_error_rel", "crest_error_rel", "trough_error_rel"):
+        assert m[name] < 2e-5, (name, m[name])  # sampled at T/50, peaks refined by parabolas
+    assert abs(m["height_decay_rel"]) < 1e-5
+    assert m["w_tracer_rms_rel"] < 1e-12
+    assert m["drift_error_rel"] < 2e-3  # the mean positions over a sampled orbit (measured 1.1e-3)
+    assert m["mass_error_rel"] < 1e-12 and m["volume_error_rel"] == 0.0
+    assert m["p_deep_error_rel"] < 1e-6
+    assert m["free_wave_rel"] < 1e-6 and m["counter_wave_rel"] < 1e-6
+    assert m["level_lost_fraction"] == 0.0
+
+
+def test_metrics_of_a_perturbed_theory_wave_give_the_known_errors(developed_model):
+    """Known perturbations of the theory's series give the errors the metrics' definitions
+    (cases/scenes/stokes.py docstring) say: heights x 1.05 -> height, crest and trough errors
+    0.05; a first-order wave (no second harmonic) -> crest error (k a^2/2)/(a + k a^2/2) and
+    trough error (k a^2/2)/(a - k a^2/2); heights shrinking by 3 % per 10 periods ->
+    height_decay_rel 0.03; the level raised by 0.06 m in the last period -> mass 0.06/d;
+    w x 1.1 -> w_rms RMS(0.1 w)/(a sigma), about 0.1 e^{k z0}/sqrt 2; tracer drifts 1.1, 1.2,
+    0.5 x U_s = a^2 sigma k e^{2 k z0} -> drift errors 0.1, 0.2, 0.5; the deep pressure
+    0.05 rho g a e^{k y_g} high -> p_deep_error_rel 0.05."""
+    sc, cfg, model = developed_model
+    w = model.wave
+    k, a, sigma, T, d = w.k, 0.5 * cfg["H"], 2 * math.pi / w.T, w.T, cfg["depth"]
+    m = sc.metrics(model, _theory_series(model, cfg, eta_of=lambda t, e: 1.05 * e), cfg)
+    for name in ("height_error_rel", "crest_error_rel", "trough_error_rel"):
+        assert m[name] == pytest.approx(0.05, abs=1e-4), name
+    for i in range(3):
+        assert m[f"height_err_g{i}"] == pytest.approx(0.05, abs=1e-4)
+    assert m["period_error_rel"] < 2e-5
+
+    lin = _theory_series(model, cfg)
+    for i in range(3):
+        th = w.theta(i * cfg["L"] / 3.0, lin["gauges.csv"]["t"])
+        lin["gauges.csv"][f"eta_g{i}"] = a * np.cos(th) + 0.5 * d
+    m = sc.metrics(model, lin, cfg)
+    assert m["crest_error_rel"] == pytest.approx(0.5 * k * a * a / (a + 0.5 * k * a * a), rel=1e-3)
+    assert m["trough_error_rel"] == pytest.approx(0.5 * k * a * a / (a - 0.5 * k * a * a), rel=1e-3)
+    assert m["height_error_rel"] < 2e-5
+
+    m = sc.metrics(model, _theory_series(model, cfg, eta_of=lambda t, e: e * (1 - 0.03 * t / (10 * T))), cfg)
+    assert m["height_decay_rel"] == pytest.approx(0.03, rel=0.02)
+
+    m = sc.metrics(model, _theory_series(model, cfg, eta_of=lambda t, e: e + 0.06 * (t >= t[-1] - T)), cfg)
+    assert m["mass_error_rel"] == pytest.approx(0.06 / d, rel=1e-9)
+
+    base = _theory_series(model, cfg)["tracers.csv"]
+    m = sc.metrics(model, _theory_series(model, cfg, w_factor=1.1), cfg)
+    for j, label in enumerate(model.tracer_labels):
+        wj = np.asarray(base[f"tr{j}_w"])
+        assert m[f"w_rms_tr{j}"] == pytest.approx(0.1 * np.sqrt(np.mean(wj ** 2)) / (a * sigma), rel=1e-9)
+        assert m[f"w_rms_tr{j}"] == pytest.approx(0.1 * math.exp(k * label[1]) / math.sqrt(2), rel=0.03)
+    Us = [a * a * sigma * k * math.exp(2 * k * lab[1]) for lab in model.tracer_labels]
+    factors = (0.1, 0.2, -0.5)
+    m = sc.metrics(model, _theory_series(model, cfg, extra_drift=[f * u for f, u in zip(factors, Us)]), cfg)
+    for j, f in enumerate(factors):
+        assert m[f"drift_err_tr{j}"] == pytest.approx(abs(f), abs=2e-3), j
+    assert m["drift_error_rel"] == pytest.approx(0.5, abs=2e-3)
+
+    yg = -0.5 * d
+    m = sc.metrics(model, _theory_series(model, cfg, dp=0.05 * 1000.0 * 9.81 * a * math.exp(k * yg)), cfg)
+    assert m["p_deep_error_rel"] == pytest.approx(0.05, rel=1e-6)
+
