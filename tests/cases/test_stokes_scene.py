@@ -511,3 +511,25 @@ def test_metrics_of_a_perturbed_theory_wave_give_the_known_errors(developed_mode
     m = sc.metrics(model, _theory_series(model, cfg, dp=0.05 * 1000.0 * 9.81 * a * math.exp(k * yg)), cfg)
     assert m["p_deep_error_rel"] == pytest.approx(0.05, rel=1e-6)
 
+
+def test_ramped_metrics_start_one_period_after_the_ramp():
+    """The ramped start's window opens one period after the ramp, t_ramp + T = 3 T by default
+    (periods 3 to 10): a series that holds the theory's wave from there on, and a wave of half
+    the height before, gives no height, crest or period error; the window opened at the end
+    of the ramp (2 T) would take in the half-height wave."""
+    sc = get("stokes-73.5")
+    cfg = sc.resolve({"dx": "0.75", "output_dt": "0"})
+    model = sc.build(cfg)
+    w = model.wave
+    t0 = sc.window(cfg, w)[0]
+    assert t0 == pytest.approx(3.0 * w.T, rel=1e-12)
+    series = _theory_series(model, cfg, eta_of=lambda t, e: np.where(t < t0 - 1e-9, 0.5 * e, e))
+    series["gauges.csv"]["p_deep"] = (_tait_hydrostatic_pressure(0.5 * cfg["depth"], model.fluid_cfg)
+                                      + w.dynamic_pressure(0.5 * cfg["L"], -0.5 * cfg["depth"],
+                                                           series["gauges.csv"]["t"]))
+    del series["tracers.csv"]  # (the ramped orbit is the maker's; not what this checks)
+    m = sc.metrics(model, series, cfg)
+    for name in ("height_error_rel", "period_error_rel", "crest_error_rel", "trough_error_rel"):
+        assert m[name] < 1e-3, (name, m[name])
+    assert abs(m["height_decay_rel"]) < 1e-3
+    assert m["p_deep_error_rel"] < 1e-6
