@@ -1011,7 +1011,11 @@ class Structure:
                 s[f"body{i}_{k}"] = v
             s[f"body{i}_x_prev"] = getattr(b, "_x_prev", b.x).copy()
         for i, bag in enumerate(self.airbags):
-            s[f"bag{i}"] = np.array([bag.m, bag.T, bag.V, bag.p])
+            s[f"bag{i}"] = np.array([bag.m, bag.T, bag.V, bag.p, bag.area])
+            # the unit-pressure load and node positions of the last refresh (one drift before x):
+            # the gas stiffness of the next stable_dt is taken from them
+            s[f"bag{i}_unit"] = bag._f_unit.copy()
+            s[f"bag{i}_x"] = bag._x_local.copy()
         return s
 
     def load_state(self, s: dict[str, np.ndarray]):
@@ -1058,5 +1062,16 @@ class Structure:
             # CG at the previous step (gravity work); a restart file without it: the current one
             b._x_prev = np.array(s.get(f"body{i}_x_prev", b.x), dtype=float)
         for i, bag in enumerate(self.airbags):
-            bag.m, bag.T, bag.V, bag.p = map(float, s[f"bag{i}"])
-            bag._unit_load(self._x3())  # its stiffness at the loaded x (stable_dt)
+            vals = np.ravel(s[f"bag{i}"]).astype(float)
+            bag.m, bag.T, bag.V, bag.p = map(float, vals[:4])
+            unit, xl = s.get(f"bag{i}_unit"), s.get(f"bag{i}_x")
+            if unit is not None and xl is not None and np.shape(unit) == bag._f_unit.shape \
+                    and np.shape(xl) == bag._x_local.shape:
+                # the stiffness of the last refresh, as the uninterrupted run's next stable_dt
+                # sees it (recomputed at the loaded x it moved the first dt by 1e-11 s)
+                bag._f_unit[:] = unit
+                bag._x_local[:] = xl
+                if vals.size > 4:
+                    bag.area = float(vals[4])
+            else:  # a state without them: the stiffness at the loaded x (stable_dt)
+                bag._unit_load(self._x3())

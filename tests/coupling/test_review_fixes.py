@@ -186,3 +186,41 @@ def test_interface_mass_of_a_partly_constrained_node_is_its_mass():
     s, lumped = beam(fully)
     m = interface_masses(s, np.arange(4))
     assert np.isinf(m[[0, 3]]).all() and np.array_equal(m[1:3], lumped[1:3])
+
+
+def test_airbag_structure_restart_at_its_stable_step_is_exact():
+    """A structure with an airbag stepped at its own stable dt (the bag's gas stiffness is in
+    it, from the unit-pressure load of the last refresh), stopped, saved through an npz as the
+    runner saves, loaded into a fresh model and continued: the same bits as the uninterrupted
+    run. Before, load_state recomputed the unit load at the loaded x, not at the last refresh's
+    (one drift earlier): the first continued dt moved by 1.0e-11 s of 2.67e-4 s and x by 3.7e-12 m."""
+    import io
+
+    from structure import Material, MembraneSection, Structure, StructureMesh
+
+    def build():
+        s = Structure(StructureMesh.sphere(0.5, refine=2))
+        s.add_membranes(MembraneSection(Material(1e8, 0.3, 1000.0), 5e-4))
+        s.add_airbag("surface", R_gas=287.0, T=293.15, p_ambient=101325.0, mass_flow=lambda t: 0.01,
+                     porosity=1e-6)
+        return s.finalize()
+
+    s = build()
+    for _ in range(50):
+        s.advance()
+    buf = io.BytesIO()
+    np.savez(buf, **s.state())
+    buf.seek(0)
+    with np.load(buf) as z:
+        st = {k: z[k] for k in z.files}
+    dt = s.stable_dt()
+    for _ in range(50):
+        s.advance()
+    s2 = build()
+    s2.load_state(st)
+    assert s2.stable_dt() == dt
+    for _ in range(50):
+        s2.advance()
+    assert np.array_equal(s2.x, s.x) and np.array_equal(s2.v, s.v)
+    assert s2.energy.last == s.energy.last
+    assert s2.sample() == s.sample()
