@@ -364,12 +364,20 @@ def run(scene: Scene, values: dict | None = None, out: str | Path = "runs/out",
                     with view() as whole:
                         metrics = {k: float(v) for k, v in scene.metrics(model, arrays, cfg).items()} if whole else {}
                     metrics = _from_root(metrics)
-                nan = sorted(k for k, v in metrics.items() if not math.isfinite(v) and k not in scene.nan_by_design)
+                nan = sorted(k for k, v in metrics.items() if not math.isfinite(v))
                 if nan and not message:
                     # (a level gauge that lost the surface, a window with too few samples: NaN
-                    # metrics under 'completed' said nothing; a review helper's stress runs)
-                    message = (f"no value (NaN) for {', '.join(nan[:6])}{', ...' if len(nan) > 6 else ''}: the data "
-                               f"their windows need is not in this run (the scene's docstring says what each needs)")
+                    # metrics under 'completed' said nothing; a review helper's stress runs).
+                    # A metric NaN by the scene's design gets the scene's reason (the elastic
+                    # ring's slamming_cw_error_rel was said to lack data in every run)
+                    other = [k for k in nan if k not in scene.nan_by_design]
+                    parts = [f"{k} is NaN by design: {scene.nan_by_design[k]}" for k in nan
+                             if k in scene.nan_by_design]
+                    if other:
+                        parts.insert(0, f"no value (NaN) for {', '.join(other[:6])}{', ...' if len(other) > 6 else ''}: "
+                                        f"the data their windows need is not in this run (the scene's docstring says "
+                                        f"what each needs)")
+                    message = "; ".join(parts)
     except BaseException as exc:  # Ctrl-C or a bug: keep the record of the run, then re-raise
         if _world_size() > 1:
             # the record needs collective calls (counts, gathers) that the other ranks, still

@@ -181,8 +181,8 @@ class Scene:
     #: parameters the scene once had and no longer has (they changed nothing it computes): a
     #: restart file of an earlier version that records them continues without them
     retired_params: tuple = ()
-    #: metrics that are NaN whatever the run's length, with the reason (the summary's note on
-    #: NaN metrics names the others only: it said a longer run would give them)
+    #: metrics that are NaN whatever the run's length, with the reason the summary gives (its
+    #: note on the other NaN metrics says a run lacked their data: it said so of these too)
     nan_by_design: dict = {}
 
     def all_params(self) -> dict[str, Param]:

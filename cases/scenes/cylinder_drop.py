@@ -85,7 +85,8 @@ class CylinderDrop(Scene):
     name = "cylinder-drop"
     summary = "2D water entry of the elastic aluminium ring (paper section 4): bottom deformation and stress"
     rigid = False
-    nan_by_design = {"slamming_cw_error_rel": "the ring slows down; the Campbell-Weynberg fit is for a constant speed"}
+    nan_by_design = {"slamming_cw_error_rel": "the ring slows down and the Campbell-Weynberg fit is for a constant "
+                                              "entry speed (cylinder-drop-rigid measures it)"}
     params = (
         Param("D", 0.306, "outer diameter [m]", lo=0.01, hi=100.0),
         Param("wall", 0.003, "wall thickness [m]", lo=1e-5, hi=1.0),

@@ -190,12 +190,14 @@ def test_a_light_plate_whose_contact_sets_a_small_step_runs(tmp_path):
 def test_a_metric_nan_by_design_is_not_called_missing_data(tmp_path):
     """The elastic ring's slamming_cw_error_rel is NaN at any length (it slows down; the fit is
     for a constant speed): the summary's note said the data its window needs was not in the
-    run, i.e. that a longer run would give it (review helper). A whole run now has no note,
-    and the metric stays NaN under its stable name."""
+    run, i.e. that a longer run would give it (review helpers). A whole run's note now gives
+    the scene's reason, and the metric stays NaN under its stable name."""
     import math
     from cases.runner import run
     s = run(get("cylinder-drop"), {"dx": "0.0164", "output_dt": "0"}, tmp_path, quiet=True)
-    assert s["status"] == "completed" and "slamming_cw_error_rel" not in s["message"], s["message"]
+    assert s["status"] == "completed", s["message"]
+    assert s["message"].startswith("slamming_cw_error_rel is NaN by design: the ring slows down"), s["message"]
+    assert "data their windows need" not in s["message"]
     m = s["metrics"]["slamming_cw_error_rel"]
     assert m is None or math.isnan(m)
     assert all(v is not None and math.isfinite(v) for k, v in s["metrics"].items() if k != "slamming_cw_error_rel")
