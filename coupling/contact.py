@@ -721,30 +721,8 @@ def penalty_3d(x, v, m, kind, r0, r1, xn, vn, faces, two_sided, hc, depth, w2, z
             vr = 0.0
             for k in range(3):
                 vr += (v[i, k] - (wa * vn[ia, k] + wb * vn[ib, k] + wc * vn[ic, k])) * cu[j, k]
-            if two_sided[g]:
-                fr = delta / hc
-                if dt > 0.0 and dt * vr > cd[j]:     # crossed the face plane in the last drift
-                    tau = cd[j] / vr
-                    hx = x[i, 0] - xn[ia, 0] - tau * (v[i, 0] - (wa * vn[ia, 0] + wb * vn[ib, 0] + wc * vn[ic, 0]))
-                    hy = x[i, 1] - xn[ia, 1] - tau * (v[i, 1] - (wa * vn[ia, 1] + wb * vn[ib, 1] + wc * vn[ic, 1]))
-                    hz = x[i, 2] - xn[ia, 2] - tau * (v[i, 2] - (wa * vn[ia, 2] + wb * vn[ib, 2] + wc * vn[ic, 2]))
-                    e1x = xn[ib, 0] - xn[ia, 0]
-                    e1y = xn[ib, 1] - xn[ia, 1]
-                    e1z = xn[ib, 2] - xn[ia, 2]
-                    e2x = xn[ic, 0] - xn[ia, 0]
-                    e2y = xn[ic, 1] - xn[ia, 1]
-                    e2z = xn[ic, 2] - xn[ia, 2]
-                    d11 = e1x * e1x + e1y * e1y + e1z * e1z
-                    d12 = e1x * e2x + e1y * e2y + e1z * e2z
-                    d22 = e2x * e2x + e2y * e2y + e2z * e2z
-                    r1_ = hx * e1x + hy * e1y + hz * e1z
-                    r2_ = hx * e2x + hy * e2y + hz * e2z
-                    den = d11 * d22 - d12 * d12
-                    hb = (d22 * r1_ - d12 * r2_) / den
-                    hcc = (d11 * r2_ - d12 * r1_) / den
-                    if hb >= -BARY_TOL and hcc >= -BARY_TOL and 1.0 - hb - hcc >= -BARY_TOL:
-                        fr = 1.0 + cd[j] / hc
-                dmax2 = max(dmax2, fr)
+            if two_sided[g]:   # (a crossing of its plane was tested with the candidates)
+                dmax2 = max(dmax2, delta / hc)
             acc = w2 * delta - zeta_w * vr
             if acc <= 0.0:
                 continue
