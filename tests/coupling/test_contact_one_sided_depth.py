@@ -12,7 +12,7 @@ import pytest
 from coupling.contact import Contact, ContactConfig, StabilityError
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from test_contact import pad, particles  # noqa: E402
+from test_contact import leapfrog, pad, particles  # noqa: E402
 
 HC = 0.005
 
@@ -28,18 +28,7 @@ def approach(dim, V, depth):
         P = particles([[0.2, 0.2, 2 * HC]], [[0.0, 0.0, -V]])
     c = Contact(faces, dim, dx=2 * HC, h=0.013, c0=20.0, cfg=ContactConfig(depth=depth))
     dt = c.dt_limit(1.0, V)
-    a, fn, vn = np.zeros((1, 3)), np.zeros((len(xn), 3)), np.zeros_like(xn)
-
-    def acc():
-        a[:] = 0.0
-        fn[:] = 0.0
-        c.compute(P, xn, vn, a, fn, dt_cross=dt)
-    acc()
-    for _ in range(int(8 * HC / V / dt) + 200):
-        P.v[:1] += 0.5 * dt * a
-        P.x[:1] += dt * P.v[:1]
-        acc()
-        P.v[:1] += 0.5 * dt * a
+    leapfrog(P, c, xn, np.zeros_like(xn), dt, int(8 * HC / V / dt) + 200)
     return P.x[0, dim - 1]
 
 
