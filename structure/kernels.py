@@ -103,6 +103,20 @@ def _rotate_add(f, base, E, fl, off):
 
 
 @njit(cache=True)
+def _beam2d_add(f, a, b, c, s, l, fl):
+    """A 2D beam's local end forces fl (6) into f at nodes a, b by the chord's cos c, sin s,
+    with the shear forces (M1 + M2) / l of the current length written into fl first."""
+    fl[1] = (fl[2] + fl[5]) / l
+    fl[4] = -fl[1]
+    f[3 * a + 0] += c * fl[0] - s * fl[1]
+    f[3 * a + 1] += s * fl[0] + c * fl[1]
+    f[3 * a + 2] += fl[2]
+    f[3 * b + 0] += c * fl[3] - s * fl[4]
+    f[3 * b + 1] += s * fl[3] + c * fl[4]
+    f[3 * b + 2] += fl[5]
+
+
+@njit(cache=True)
 def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out, d_out, d_prev, cd, fd):
     """2D corotational Euler-Bernoulli beam (Crisfield 1991, vol. 1, sec. 7.3).
 
@@ -139,25 +153,10 @@ def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out, d_out, d_prev, c
             fl_out[e, i] = fi
             en += 0.5 * fi * d[i]
         energy[e] = en
-        fl = fl_out[e]
-        fl[1] = (fl[2] + fl[5]) / l
-        fl[4] = -fl[1]
-        f[3 * a + 0] += c * fl[0] - s * fl[1]
-        f[3 * a + 1] += s * fl[0] + c * fl[1]
-        f[3 * a + 2] += fl[2]
-        f[3 * b + 0] += c * fl[3] - s * fl[4]
-        f[3 * b + 1] += s * fl[3] + c * fl[4]
-        f[3 * b + 2] += fl[5]
+        _beam2d_add(f, a, b, c, s, l, fl_out[e])
         if cd != 0.0:
             _damping_local(K, e, d, d_prev, cd, g)
-            g[1] = (g[2] + g[5]) / l
-            g[4] = -g[1]
-            fd[3 * a + 0] += c * g[0] - s * g[1]
-            fd[3 * a + 1] += s * g[0] + c * g[1]
-            fd[3 * a + 2] += g[2]
-            fd[3 * b + 0] += c * g[3] - s * g[4]
-            fd[3 * b + 1] += s * g[3] + c * g[4]
-            fd[3 * b + 2] += g[5]
+            _beam2d_add(fd, a, b, c, s, l, g)
         for i in range(6):
             d_out[e, i] = d[i]
 
