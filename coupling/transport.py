@@ -91,10 +91,11 @@ class InMemoryTransport:
 
 
 class MpiTransport:
-    """COMM_WORLD split into fluid ranks [0, size - 1) and the structure rank size - 1
-    (``structure_rank`` may name another). Needs size >= 2."""
+    """COMM_WORLD split into fluid ranks [0, size - 1) and the structure rank size - 1. Needs
+    size >= 2. (The structure is always the last rank: the runner records the series on rank
+    0, a fluid rank; an option to put the structure elsewhere left rank 0's CSVs empty.)"""
 
-    def __init__(self, comm=None, structure_rank: int | None = None):
+    def __init__(self, comm=None):
         from mpi4py import MPI
         self.MPI = MPI
         self.comm = comm or MPI.COMM_WORLD
@@ -103,14 +104,14 @@ class MpiTransport:
             raise ValueError("MpiTransport needs >= 2 ranks (fluid and structure); "
                              "run with one process for the in-memory transport")
         self.rank = self.comm.Get_rank()
-        self.srank = size - 1 if structure_rank is None else int(structure_rank)
+        self.srank = size - 1
         self.is_structure = self.rank == self.srank
         self.is_fluid = not self.is_structure
         self.fluid_comm = self.comm.Split(0 if self.is_fluid else 1, self.rank)
         self.n_fluid = size - 1
         self.fluid_rank = self.fluid_comm.Get_rank() if self.is_fluid else -1
         self.ranks = size
-        self.is_root = self.rank == (0 if self.srank != 0 else 1)
+        self.is_root = self.rank == 0
         self.bytes_sent = 0
         self._dt = None
 
