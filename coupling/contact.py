@@ -1214,17 +1214,19 @@ class Contact:
         past 0.9: their push changes sign at the mid-surface, so a particle that gets there
         is pushed on through the structure (at 8 m/s against omega_c h_c = 7.7 m/s it came
         out on the far side at 8.4 m/s and the run went on; review helper)."""
+        # (a scene sets speed and omega from its own parameters: the advice names what a
+        # command-line user can change too; a stress run's ring had turned inside out)
+        advice = (f"raise the contact 'speed' (now {self.cfg.speed!r} m/s) or 'omega' (now {self.omega:.4g} 1/s) "
+                  f"(ContactConfig; in a scene: a slower impact or a finer dx), or check that the structure "
+                  f"has not collapsed under its load (a softer or lighter structure than it can carry)")
         if deepest > 0.9 * (1.0 + self.depth / self.hc):
             raise StabilityError(
                 f"contact: a particle penetrated {deepest * self.hc:.3e} m into a face (contact "
-                f"thickness {self.hc:.3e} m, depth {self.depth:.3e} m); raise the contact 'speed' "
-                f"(now {self.cfg.speed!r} m/s) or 'omega' (now {self.omega:.4g} 1/s)")
+                f"thickness {self.hc:.3e} m, depth {self.depth:.3e} m); {advice}")
         if through > 0.9:
             what = (f"crossed a two-sided face (now {(through - 1.0) * self.hc:.3e} m behind it)" if through > 1.0
                     else f"came within {(1.0 - through) * self.hc:.3e} m of a two-sided face, about to cross it")
-            raise StabilityError(
-                f"contact: a particle {what} (contact thickness {self.hc:.3e} m); raise the contact 'speed' "
-                f"(now {self.cfg.speed!r} m/s) or 'omega' (now {self.omega:.4g} 1/s)")
+            raise StabilityError(f"contact: a particle {what} (contact thickness {self.hc:.3e} m); {advice}")
 
     def compute(self, P, xn3, vn3, a_out, f_nodes, rows=None, dt_cross: float = 0.0, check: bool = True,
                 k_nodes=None) -> None:
