@@ -49,6 +49,18 @@ mean over 0.05 < s/D <= 0.1 is within 5.4 % of the fit, the first 0.02 D still 2
 The force is the sum of the nodal contact reactions (the exact reaction of the particle
 forces, coupling/contact.py), averaged over each sample interval (the penalty force of single
 particles chatters from step to step; the impulse over the interval does not).
+
+Zero-force samples (a review helper's measurement, no code defect): the elastic ring's Fy is 0
+in 86 / 79 / 36 % of the samples at dx 16.4 / 8.2 / 4.1 mm (first 8 ms: 66 / 50 / 10 %). In
+those intervals no particle is within the contact layer (checked against an independent
+projection; the sampled impulse equals the steps' sum): the first row of water bounces off the
+layer's edge in episodes of about half the contact spring's period, shorter than a sample at
+coarse spacings (sample_dt >= 1e-4 s at 16.4 mm: 34 %); and from about 8 ms the ring, slowed
+from 1.3-1.5 to 0.4-0.7 m/s between 6 and 8 ms (2.5-5 x Wagner's momentum estimate; cause
+not pinned down), falls slower than the water it pushed (-0.36 against -1.75 m/s at 16.4 mm),
+which separates: the contact only pushes, p0 = 0 and there is no air, so nothing holds the
+water to the ring, and the ring falls freely. The impulse the ring takes is that of the water
+to 4-6 % with sub-cycling (0.05 % without: coupling/coupled.py's open item).
 """
 from __future__ import annotations
 
