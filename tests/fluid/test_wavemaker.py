@@ -285,3 +285,29 @@ def test_lagrangian_into_given_arrays():
     assert got[0] is out[0] and got[1] is out[1]
     assert np.array_equal(out[0], X) and np.array_equal(out[1], V)
     assert X[:, 0].min() < 0.0  # unwrapped: the labels left of the box stay there
+
+
+def test_twin_ramp_floor_moves_on_the_twin_ramp():
+    """The floor (WaveMaker.evaluate, what the solver moves the walls with) must move on the
+    twin ramp it was given, r = [R_w(t) + R_w(t - tau)]/2: evaluating the single half-cosine
+    over t_ramp instead (the delay dropped) left lagrangian() and every ramp test right while
+    the scene's floor ran another ramp. Reference: r, r' and int r^2 written out here (the
+    half-cosine halves, int r^2 by quadrature) into the wave's own full-amplitude motion."""
+    w = StokesWave(4.0, L=73.5, deep=True)
+    Tr, tau = twin_ramp_times(w, 6.0)
+    wm = WaveMaker(w, dim=2, t_ramp=Tr, tank_depth=6.0, ramp_delay=tau)
+    hw = Tr - tau  # each half's duration
+    half = lambda t: 0.0 if t <= 0 else 1.0 if t >= hw else 0.5 * (1.0 - math.cos(math.pi * t / hw))
+    half_dot = lambda t: 0.5 * math.pi / hw * math.sin(math.pi * t / hw) if 0 < t < hw else 0.0
+    r_ref = lambda t: 0.5 * (half(t) + half(t - tau))
+    x0 = labels_2d(np.linspace(0, 73.5, 7), [-6.0, -5.75])
+    X = np.empty_like(x0)
+    V = np.empty_like(x0)
+    for t in (0.3 * w.T, 0.9 * w.T, 1.7 * w.T, 1.9 * w.T, 2.5 * w.T):
+        r = r_ref(t)
+        rd = 0.5 * (half_dot(t) + half_dot(t - tau))
+        R2 = quad(lambda s: r_ref(s) ** 2, 0.0, t, limit=200, points=[hw, tau, Tr])[0]
+        Xw, Vw = w.lagrangian(x0, t, ramp=r, ramp_rate=rd, ramp_sq_integral=R2, dim=2)
+        wm.evaluate(t, x0, X, V)
+        assert np.allclose(X, Xw, atol=1e-9, rtol=0) and np.allclose(V, Vw, atol=1e-9, rtol=0), t
+        assert np.max(np.abs(X - x0)) > 0.1 * w.a * math.exp(-w.k * 6.0)  # it really moves
