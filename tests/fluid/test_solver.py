@@ -675,3 +675,29 @@ def test_density_diffusion_is_the_delta_sph_term_and_spares_the_hydrostatic_fiel
         else:
             # rho_ji - rho^H_ji = 0 for every pair: the term vanishes to round-off
             assert np.abs(ref).max() < 1e-9 and np.abs(D).max() < 1e-9
+
+
+def test_a_step_is_kick_drift_kick_with_the_xsph_drift():
+    """One step against integrator.py's stages written out: x^{n+1} = x^n + dt (v^n + dt/2 a^n
+    + dx_xsph^n) and v^{n+1} = v^n + dt/2 (a^n + a^{n+1}) on every fluid row. An XSPH
+    correction added without its dt (x += dt v + dx_xsph, a velocity taken as a displacement)
+    was caught only by chance, through a list build it caused elsewhere."""
+    S = xsph_periodic_solver()
+    for _ in range(3):
+        S.step()
+    P = S.P
+
+    def fluid_rows():  # by gid: a list build in the step may reorder the rows
+        n = P.n_local
+        rows = np.nonzero(P.kind[:n] == Kind.FLUID)[0]
+        return rows[np.argsort(P.gid[rows])]
+    r = fluid_rows()
+    x, v, a, d = P.x[r].copy(), P.v[r].copy(), P.a[r].copy(), P.dx_xsph[r].copy()
+    assert np.max(np.abs(d)) > 1e-3 * np.max(np.abs(v))  # the correction is there to miss
+    dt = S.dt
+    S.step()
+    r = fluid_rows()
+    e = P.x[r] - (x + dt * (v + 0.5 * dt * a + d))
+    e[:, 0] -= 0.16 * np.round(e[:, 0] / 0.16)  # a build wraps rows by the period
+    assert np.max(np.abs(e)) < 1e-15
+    assert np.allclose(P.v[r], v + 0.5 * dt * (a + P.a[r]), rtol=0, atol=1e-13)
