@@ -131,7 +131,6 @@ def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out, d_out, d_prev, c
     rotated like f_l (the rate of the local deformation: a rigid motion is not damped).
     """
     d = np.zeros(6)
-    g = np.zeros(6)
     for e in range(conn.shape[0]):
         a = conn[e, 0]
         b = conn[e, 1]
@@ -154,7 +153,8 @@ def beam2d_forces(conn, L0, beta0, K, x, th, f, energy, fl_out, d_out, d_prev, c
             en += 0.5 * fi * d[i]
         energy[e] = en
         _beam2d_add(f, a, b, c, s, l, fl_out[e])
-        if cd != 0.0:
+        if cd != 0.0:  # d_out[e] is the scratch of the damping force until d goes in below
+            g = d_out[e]
             _damping_local(K, e, d, d_prev, cd, g)
             _beam2d_add(fd, a, b, c, s, l, g)
         for i in range(6):
@@ -169,7 +169,6 @@ def beam3d_forces(conn, L0, E0, K, x, R, f, energy, fl_out, d_out, d_prev, cd, f
     d = (0,0,0, theta_a, l - L0, 0, 0, theta_b), theta_i = log(E^T R_i E0); f_l = K d.
     Writes d_out (ne, 12) = d; stiffness damping cd K (d - d_prev) into fd (beam2d_forces).
     """
-    g = np.zeros(12)
     E = np.empty((3, 3))
     Rl = np.empty((3, 3))
     RE0 = np.empty((3, 3))
@@ -231,7 +230,8 @@ def beam3d_forces(conn, L0, E0, K, x, R, f, energy, fl_out, d_out, d_prev, cd, f
         energy[e] = en
         _rotate_add(f, 6 * a, E, fl_out[e], 0)
         _rotate_add(f, 6 * b, E, fl_out[e], 6)
-        if cd != 0.0:
+        if cd != 0.0:  # d_out[e] is the scratch of the damping force until d goes in below
+            g = d_out[e]
             _damping_local(K, e, d, d_prev, cd, g)
             _rotate_add(fd, 6 * a, E, g, 0)
             _rotate_add(fd, 6 * b, E, g, 6)
