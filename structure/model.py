@@ -475,7 +475,7 @@ class Structure:
         self.m = np.where(m > 0, m, 1.0)
         self.m_ke = np.where(sl, 0.0, m)  # KE of slave DOFs is the bodies'
         z = lambda: np.zeros_like(self.f_int)
-        self.f_int_prev, self.f_ext_prev, self.f_react_prev = z(), z(), z()
+        self.f_ext_prev, self.f_react_prev = z(), z()
         self.f_dmp, self.f_dmp_prev, self.du_prev, self.v_old = z(), z(), z(), z()
         # gravity on the lumped masses (translations) of the nodes not carried by a rigid
         # body; a body gets mass * g at its centre of gravity (_body_step)
@@ -766,7 +766,6 @@ class Structure:
         self.W_damp += dwd
         self.energy.record(self.steps, t, ke, ie, self.W_ext, self.W_damp)
         # swap current -> previous
-        self.f_int_prev, self.f_int = self.f_int, self.f_int_prev
         self.f_ext_prev, self.f_ext = self.f_ext, self.f_ext_prev
         self.f_react_prev, self.f_react = self.f_react, self.f_react_prev
         self.f_dmp_prev, self.f_dmp = self.f_dmp, self.f_dmp_prev
@@ -1000,7 +999,7 @@ class Structure:
         s = {"x": self.x.copy(), "v": self.v.copy(), "th": self.th.copy(), "R": self.R.copy(),
              "t": np.array([self.t]), "steps": np.array([self.steps]),
              "W": np.array([self.W_ext, self.W_damp]), "first": np.array([self._first]),
-             "f_int_prev": self.f_int_prev.copy(), "f_ext_prev": self.f_ext_prev.copy(),
+             "f_ext_prev": self.f_ext_prev.copy(),
              "f_dmp_prev": self.f_dmp_prev.copy(), "f_react_prev": self.f_react_prev.copy(),
              "du_prev": self.du_prev.copy(), "f_coupling": self.f_coupling.copy(),
              "dt_prev": np.array([getattr(self, "_dt_prev", 0.0)]), "energy": self.energy.state()}
@@ -1023,8 +1022,9 @@ class Structure:
         if not self.finalized:
             raise StructureInputError("Structure.load_state: call finalize() first (with the safety of the "
                                       "saved run), then load the state")
-        arrays = ("x", "v", "th", "R", "f_int_prev", "f_ext_prev", "f_dmp_prev", "f_react_prev", "du_prev",
-                  "f_coupling")
+        # (a state of before 2026-12-25 also holds f_int_prev, which the stiffness damping no
+        # longer reads: it takes the elements' own d_prev)
+        arrays = ("x", "v", "th", "R", "f_ext_prev", "f_dmp_prev", "f_react_prev", "du_prev", "f_coupling")
         need = arrays + ("t", "steps", "W", "first", "dt_prev") + tuple(f"bag{i}" for i in range(len(self.airbags)))
         missing = [k for k in need if k not in s]
         if missing:
@@ -1042,7 +1042,7 @@ class Structure:
         self.steps = int(s["steps"][0])
         self.W_ext, self.W_damp = map(float, s["W"])
         self._first = bool(s["first"][0])
-        for k in ("f_int_prev", "f_ext_prev", "f_dmp_prev", "f_react_prev", "du_prev", "f_coupling"):
+        for k in ("f_ext_prev", "f_dmp_prev", "f_react_prev", "du_prev", "f_coupling"):
             getattr(self, k)[:] = s[k]
         self._dt_prev = float(s["dt_prev"][0])
         # the local deformation of the last step (stiffness damping); a state without it: the
